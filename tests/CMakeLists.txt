@@ -1,0 +1,41 @@
+find_package(GTest REQUIRED CONFIG)
+include(GoogleTest)
+
+# dwplan_add_test(NAME SOURCES ... LIBS ...): one GoogleTest executable per component.
+function(dwplan_add_test name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main dwplan_build_flags)
+  target_compile_definitions(${name} PRIVATE
+    DWPLAN_SOURCE_DIR="${PROJECT_SOURCE_DIR}" DWPLAN_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 1200)
+endfunction()
+
+dwplan_add_test(world_tests
+  SOURCES world_test.cpp state_set_test.cpp fractal_world_test.cpp
+  LIBS dwplan_world)
+
+dwplan_add_test(chain_tests
+  SOURCES dynamics_test.cpp kernel_density_test.cpp markov_chain_test.cpp
+  LIBS dwplan_chain)
+
+dwplan_add_test(io_tests
+  SOURCES io_test.cpp
+  LIBS dwplan_io)
+
+# The command-line tool, run as a user would (exit codes, messages, output files).
+add_test(NAME cli_tests
+         COMMAND ${CMAKE_COMMAND} -DDWPLAN=$<TARGET_FILE:dwplan_cli>
+                 -DWORK=${CMAKE_CURRENT_BINARY_DIR}/cli_work
+                 -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
+
+# find_package(dwplan) from an installed tree builds and runs a tiny consumer.
+if(NOT DWPLAN_SANITIZE)
+  add_test(NAME consumer_find_package
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+                   -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+  set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
+endif()
