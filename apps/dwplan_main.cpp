@@ -1,0 +1,32 @@
+// dwplan — command-line front end. Each subcommand lives in its own *_command.cpp and writes its
+// results into --out DIR, with DIR/summary.json written last.
+#include <CLI/CLI.hpp>
+
+#include <exception>
+#include <iostream>
+
+#include "dwplan/atomic_output.hpp"
+#include "dwplan/error.hpp"
+
+namespace dwplan::cli {
+void add_chain_command(CLI::App& app);
+}
+
+int main(int argc, char** argv) {
+  dwplan::install_interrupt_cleanup();
+  CLI::App app{"dwplan: multiscale stochastic optimal control with diffusion wavelets"};
+  app.require_subcommand(1);
+  dwplan::cli::add_chain_command(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const dwplan::InputError& e) {
+    std::cerr << "dwplan: error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "dwplan: failed: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,50 @@
+#include "world_source.hpp"
+
+#include "dwplan/error.hpp"
+
+namespace dwplan::cli {
+
+void add_world_source_options(CLI::App& command, WorldSourceOptions& options) {
+  command.add_option("--world", options.world, "'fractal' or a world JSON file")
+      ->capture_default_str();
+  command.add_option("--points", options.points,
+                     "State file (CSV or whitespace, one state per line) instead of sampling");
+  command.add_option("--depth", options.fractal.depth, "Fractal depth L: 5^L rooms")
+      ->capture_default_str();
+  command.add_option("--samples-per-room", options.fractal.samples_per_room,
+                     "Fractal samples per room")
+      ->capture_default_str();
+  command.add_option("--samples", options.samples, "States sampled in a JSON world")
+      ->capture_default_str();
+  command.add_option("--seed", options.fractal.seed, "Sampling seed")->capture_default_str();
+}
+
+WorldSource load_world_source(const WorldSourceOptions& options) {
+  WorldSource source;
+  if (options.world == "fractal") {
+    source.fractal = make_fractal_world(options.fractal);
+    source.world = source.fractal->world;
+    source.states = source.fractal->states;
+  } else {
+    source.world = load_world(options.world);
+    if (options.points.empty()) {
+      DWPLAN_REQUIRE(options.samples > 0, "--samples must be positive, got " << options.samples);
+      source.states = sample_free_states(*source.world, options.samples, options.fractal.seed);
+    }
+  }
+  if (!options.points.empty()) {
+    source.states = read_states(options.points);
+    DWPLAN_REQUIRE(source.states.cols() == source.world->dim(),
+                   options.points << ": states have dimension " << source.states.cols()
+                                  << " but the world has dimension " << source.world->dim());
+    // Room/group labels of generated samples do not apply to a user's states: drop them.
+    if (source.fractal) {
+      source.fractal->states = source.states;
+      source.fractal->room.clear();
+      source.fractal->group.clear();
+    }
+  }
+  return source;
+}
+
+}  // namespace dwplan::cli
