@@ -6,6 +6,7 @@
 // accelerated by a uniform grid over the bounds that lists the obstacles overlapping each cell.
 #include <Eigen/Core>
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -55,13 +56,25 @@ class World {
   std::vector<Box> free_regions_;
   std::vector<Box> box_obstacles_;
   std::vector<ConvexPolygon> polygon_obstacles_;
-  // Uniform acceleration grid (implementation detail, see world.cpp).
-  std::vector<int> grid_counts_;
-  Eigen::VectorXd grid_cell_;
-  std::vector<std::vector<int>> grid_boxes_;     // box obstacle indices per cell
-  std::vector<std::vector<int>> grid_polygons_;  // polygon obstacle indices per cell
-  std::vector<std::vector<int>> grid_free_;      // free region indices per cell
+
+  // Flat copies for the hot loops (implementation detail, see world.cpp).
+  std::vector<double> box_flat_;       // obstacle k: lo at [2dk, 2dk+d), hi at [2dk+d, 2dk+2d)
+  std::vector<double> free_flat_;      // free regions, same layout
+  std::vector<double> halfplanes_;     // (nx, ny, c) per polygon edge: inside is nx x + ny y <= c
+  std::vector<int> halfplane_begin_;   // polygon p's edges are [begin[p], begin[p + 1])
+  std::vector<double> polygon_bbox_;   // (xlo, ylo, xhi, yhi) per polygon
+
+  // Uniform acceleration grid over the bounds; each list is compressed-row (begin/items).
+  std::vector<int> grid_counts_;            // cells per axis
+  std::vector<std::int64_t> grid_strides_;  // row-major strides, the last axis varies fastest
+  std::vector<double> grid_inv_cell_;       // cells per unit length along each axis
+  std::vector<std::int64_t> grid_box_begin_, grid_polygon_begin_, grid_free_begin_;
+  std::vector<int> grid_box_items_, grid_polygon_items_, grid_free_items_;
+
   void build_grid();
+  int cell_coord(int axis, double x) const;
+  bool segment_covered_by_free_regions(const double* a, const double* dir, const int* cell_lo,
+                                       const int* cell_hi) const;
 };
 
 /// Loads a world from JSON:
