@@ -104,11 +104,13 @@ void add_chain_command(CLI::App& app) {
   command->add_option("--h", options->chain.h, "Time step h")->capture_default_str();
   command->add_option("--sigma", options->sigma, "Noise level sigma")->capture_default_str();
   command->add_option("--gain", options->gain, "Double-integrator gain (g)")->capture_default_str();
-  command->add_option("--radius", options->chain.mahalanobis_radius,
-                      "Gaussian truncation radius (Mahalanobis)")
+  command
+      ->add_option("--radius", options->chain.mahalanobis_radius,
+                   "Gaussian truncation radius (Mahalanobis)")
       ->capture_default_str();
-  command->add_option("--kde-bandwidth", options->chain.kde.bandwidth,
-                      "KDE bandwidth (0 = median distance to the 8th neighbour)")
+  command
+      ->add_option("--kde-bandwidth", options->chain.kde.bandwidth,
+                   "KDE bandwidth (0 = median distance to the 8th neighbour)")
       ->capture_default_str();
   command->add_flag("!--no-importance-weights", options->chain.importance_weights,
                     "Do not divide by the sample density");

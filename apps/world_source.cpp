@@ -11,8 +11,9 @@ void add_world_source_options(CLI::App& command, WorldSourceOptions& options) {
                      "State file (CSV or whitespace, one state per line) instead of sampling");
   command.add_option("--depth", options.fractal.depth, "Fractal depth L: 5^L rooms")
       ->capture_default_str();
-  command.add_option("--samples-per-room", options.fractal.samples_per_room,
-                     "Fractal samples per room")
+  command
+      .add_option("--samples-per-room", options.fractal.samples_per_room,
+                  "Fractal samples per room")
       ->capture_default_str();
   command.add_option("--samples", options.samples, "States sampled in a JSON world")
       ->capture_default_str();

@@ -15,8 +15,8 @@ namespace dwplan::cli {
 
 struct WorldSourceOptions {
   std::string world = "fractal";
-  std::string points;        ///< optional state file overriding the sampled states
-  FractalOptions fractal;    ///< --depth, --samples-per-room, --seed
+  std::string points;           ///< optional state file overriding the sampled states
+  FractalOptions fractal;       ///< --depth, --samples-per-room, --seed
   std::int64_t samples = 2500;  ///< states sampled in a JSON world
 };
 

@@ -75,8 +75,7 @@ TEST(OutputDirectory, PathThatIsAFileIsAnError) {
   const fs::path dir = fresh_dir("file_not_dir");
   fs::create_directories(dir);
   std::ofstream(dir / "plain") << "x";
-  const std::string message =
-      error_of([&] { dwplan::OutputDirectory((dir / "plain").string()); });
+  const std::string message = error_of([&] { dwplan::OutputDirectory((dir / "plain").string()); });
   EXPECT_NE(message.find("not a directory"), std::string::npos) << message;
 }
 
@@ -114,8 +113,7 @@ TEST(MatrixMarket, ErrorsNameTheLineAndProblem) {
   EXPECT_NE(read("%%MatrixMarket matrix coordinate real general\n2 2 2\n1 1 0.5\n")
                 .find("expected 2 entries, found 1"),
             std::string::npos);
-  EXPECT_NE(read("%%MatrixMarket matrix coordinate real general\n2 2 1\n1 1 nan\n")
-                .find("m.mtx:3"),
+  EXPECT_NE(read("%%MatrixMarket matrix coordinate real general\n2 2 1\n1 1 nan\n").find("m.mtx:3"),
             std::string::npos);
   EXPECT_NE(read("").find("empty file"), std::string::npos);
 }

@@ -78,7 +78,7 @@ void OutputDirectory::write(const std::string& name,
     std::error_code ec;
     fs::rename(temp_path, final_path, ec);
     DWPLAN_REQUIRE(!ec, "cannot move '" << temp_path.string() << "' to '" << final_path.string()
-                                         << "': " << ec.message());
+                                        << "': " << ec.message());
   } catch (...) {
     std::error_code ignored;
     fs::remove(temp_path, ignored);

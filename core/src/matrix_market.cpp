@@ -29,8 +29,8 @@ void write_matrix_market(const SparseRowMatrix& matrix, std::ostream& out) {
   char buffer[64];
   for (Eigen::Index r = 0; r < matrix.outerSize(); ++r) {
     for (SparseRowMatrix::InnerIterator it(matrix, r); it; ++it) {
-      const auto result = std::to_chars(buffer, buffer + sizeof buffer, it.value(),
-                                        std::chars_format::general, 17);
+      const auto result =
+          std::to_chars(buffer, buffer + sizeof buffer, it.value(), std::chars_format::general, 17);
       out << (r + 1) << ' ' << (it.col() + 1) << ' ';
       out.write(buffer, result.ptr - buffer);
       out << '\n';
@@ -76,8 +76,8 @@ SparseRowMatrix read_matrix_market(std::istream& in, const std::string& source) 
     DWPLAN_REQUIRE(entry >> r >> c >> value,
                    source << ":" << line_number << ": bad entry '" << line << "'");
     DWPLAN_REQUIRE(r >= 1 && r <= rows && c >= 1 && c <= cols,
-                   source << ":" << line_number << ": index (" << r << ", " << c
-                          << ") outside " << rows << " x " << cols);
+                   source << ":" << line_number << ": index (" << r << ", " << c << ") outside "
+                          << rows << " x " << cols);
     DWPLAN_REQUIRE(std::isfinite(value),
                    source << ":" << line_number << ": non-finite value '" << line << "'");
     triplets.emplace_back(r - 1, c - 1, value);

@@ -12,7 +12,8 @@ int main() {
   const dwplan::SingleIntegrator robot(2, 1.0);
   const dwplan::MarkovChain chain = dwplan::build_markov_chain(states, robot, nullptr, {});
   double worst = 0;
-  for (int n = 0; n < chain.P.rows(); ++n) worst = std::max(worst, std::abs(chain.P.row(n).sum() - 1));
+  for (int n = 0; n < chain.P.rows(); ++n)
+    worst = std::max(worst, std::abs(chain.P.row(n).sum() - 1));
   std::cout << "consumer: " << chain.P.rows() << " states, nnz " << chain.P.nonZeros()
             << ", max |row sum - 1| " << worst << "\n";
   return worst < 1e-12 ? 0 : 1;

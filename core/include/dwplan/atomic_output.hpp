@@ -3,8 +3,8 @@
 //
 // Every file dwplan writes goes to a hidden temporary name in its target directory and is renamed
 // into place only after it was written and flushed without error. If writing throws, or the process
-// receives SIGINT/SIGTERM, the temporary is removed, so a file under its final name is always whole.
-// Commands write DIR/summary.json last: its presence marks a finished run.
+// receives SIGINT/SIGTERM, the temporary is removed, so a file under its final name is always
+// whole. Commands write DIR/summary.json last: its presence marks a finished run.
 #include <functional>
 #include <iosfwd>
 #include <string>
@@ -20,7 +20,8 @@ class OutputDirectory {
   const std::string& path() const { return path_; }
 
   /// Writes `name` inside the directory through `writer`, atomically (see above). Rethrows what
-  /// `writer` throws after removing the temporary; throws InputError on I/O failure naming the file.
+  /// `writer` throws after removing the temporary; throws InputError on I/O failure naming the
+  /// file.
   void write(const std::string& name, const std::function<void(std::ostream&)>& writer) const;
 
   /// Convenience: writes `content` as the whole file.

@@ -1,6 +1,7 @@
 #pragma once
 // The three tiers of failure in dwplan (see docs/design.md):
-//   1. InputError      — bad user input; the message names the file/line/field, the value and the bound.
+//   1. InputError      — bad user input; the message names the file/line/field, the value and the
+//   bound.
 //   2. status enums    — numerical outcomes (not converged, ...), returned, never thrown.
 //   3. DWPLAN_DEMAND   — an internal invariant that must hold; failing it is a dwplan bug.
 #include <sstream>
@@ -35,22 +36,22 @@ namespace detail {
 }  // namespace dwplan
 
 /// Always-on invariant check: DWPLAN_DEMAND(rows == cols, "rows=" << rows << " cols=" << cols).
-#define DWPLAN_DEMAND(condition, message_stream)                                            \
-  do {                                                                                      \
-    if (!(condition)) {                                                                     \
-      std::ostringstream dwplan_demand_message_;                                            \
-      dwplan_demand_message_ << message_stream;                                             \
-      ::dwplan::detail::demand_failed(#condition, __FILE__, __LINE__,                       \
-                                      dwplan_demand_message_.str());                        \
-    }                                                                                       \
+#define DWPLAN_DEMAND(condition, message_stream)                      \
+  do {                                                                \
+    if (!(condition)) {                                               \
+      std::ostringstream dwplan_demand_message_;                      \
+      dwplan_demand_message_ << message_stream;                       \
+      ::dwplan::detail::demand_failed(#condition, __FILE__, __LINE__, \
+                                      dwplan_demand_message_.str());  \
+    }                                                                 \
   } while (false)
 
 /// Input validation: throws dwplan::InputError with the streamed message when condition fails.
-#define DWPLAN_REQUIRE(condition, message_stream)           \
-  do {                                                      \
-    if (!(condition)) {                                     \
-      std::ostringstream dwplan_require_message_;           \
-      dwplan_require_message_ << message_stream;            \
+#define DWPLAN_REQUIRE(condition, message_stream)                \
+  do {                                                           \
+    if (!(condition)) {                                          \
+      std::ostringstream dwplan_require_message_;                \
+      dwplan_require_message_ << message_stream;                 \
       throw ::dwplan::InputError(dwplan_require_message_.str()); \
-    }                                                       \
+    }                                                            \
   } while (false)

@@ -25,9 +25,10 @@ void parallel_for_chunks(std::int64_t n, std::int64_t grain, int threads, const 
   if (grain < 1) grain = 1;
   tbb::task_arena arena(resolve_threads(threads));
   arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<std::int64_t>(0, n, grain),
-                      [&](const tbb::blocked_range<std::int64_t>& r) { body(r.begin(), r.end()); },
-                      tbb::simple_partitioner());
+    tbb::parallel_for(
+        tbb::blocked_range<std::int64_t>(0, n, grain),
+        [&](const tbb::blocked_range<std::int64_t>& r) { body(r.begin(), r.end()); },
+        tbb::simple_partitioner());
   });
 }
 
