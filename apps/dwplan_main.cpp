@@ -10,13 +10,15 @@
 
 namespace dwplan::cli {
 void add_chain_command(CLI::App& app);
-}
+void add_tree_command(CLI::App& app);
+}  // namespace dwplan::cli
 
 int main(int argc, char** argv) {
   dwplan::install_interrupt_cleanup();
   CLI::App app{"dwplan: multiscale stochastic optimal control with diffusion wavelets"};
   app.require_subcommand(1);
   dwplan::cli::add_chain_command(app);
+  dwplan::cli::add_tree_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,43 @@
+#pragma once
+// How subcommands obtain a Markov chain: built from a world (`--world fractal|FILE.json`, the
+// dynamics and chain options), or read back from a `dwplan chain` output directory (`--chain DIR`).
+#include <CLI/CLI.hpp>
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dwplan/dynamics.hpp"
+#include "dwplan/markov_chain.hpp"
+#include "world_source.hpp"
+
+namespace dwplan::cli {
+
+struct ChainSourceOptions {
+  WorldSourceOptions world;
+  ChainOptions chain;
+  std::string dynamics = "single";  ///< "single" or "double"
+  double sigma = 1.0;
+  double gain = 9.81;
+  std::string saved_chain;  ///< a `dwplan chain --out` directory to read instead of building
+};
+
+/// Adds the world options and the chain options (--dynamics, --h, --sigma, --radius, ...).
+/// `allow_saved` adds --chain DIR.
+void add_chain_source_options(CLI::App& command, ChainSourceOptions& options, bool allow_saved);
+
+struct ChainSource {
+  WorldSource world;  ///< world and labels (empty world when read from --chain without one)
+  MarkovChain chain;
+  std::unique_ptr<Dynamics> dynamics;
+  std::vector<int> room, group;  ///< per-state labels when known (fractal), else empty
+};
+
+/// Builds or reads the chain (InputError on bad options and files).
+ChainSource load_chain_source(const ChainSourceOptions& options, int threads);
+
+/// The dynamics the options name, for states of dimension `dim`.
+std::unique_ptr<Dynamics> make_dynamics(const ChainSourceOptions& options, int dim);
+
+}  // namespace dwplan::cli
