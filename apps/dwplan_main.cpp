@@ -11,6 +11,7 @@
 namespace dwplan::cli {
 void add_chain_command(CLI::App& app);
 void add_tree_command(CLI::App& app);
+void add_plan_command(CLI::App& app);
 }  // namespace dwplan::cli
 
 int main(int argc, char** argv) {
@@ -19,6 +20,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   dwplan::cli::add_chain_command(app);
   dwplan::cli::add_tree_command(app);
+  dwplan::cli::add_plan_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

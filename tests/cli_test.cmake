@@ -22,7 +22,7 @@ endfunction()
 # --help works on the tool and on every subcommand.
 run_dwplan(0 out err --help)
 expect_contains("${out}" "chain" "dwplan --help")
-foreach(sub chain tree)
+foreach(sub chain tree plan)
   run_dwplan(0 out err ${sub} --help)
   expect_contains("${out}" "--out" "dwplan ${sub} --help")
   expect_contains("${out}" "--threads" "dwplan ${sub} --help")

@@ -1,0 +1,197 @@
+// `dwplan plan`: phase (iii) — global planning on compressed MDPs (Algorithm 2) for a task on a
+// chain, against the exact full-resolution solution (shift-invert, residual ≤ 1e-12).
+// Writes DIR/z.csv, DIR/v.csv, DIR/v_hat_<j>.csv per written level and DIR/summary.json (last).
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <stdexcept>
+
+#include "chain_source.hpp"
+#include "cli_common.hpp"
+#include "dwplan/atomic_output.hpp"
+#include "dwplan/diffusion_wavelet_tree.hpp"
+#include "dwplan/error.hpp"
+#include "dwplan/linear_operator.hpp"
+#include "dwplan/multiscale_planner.hpp"
+#include "dwplan/perron_solvers.hpp"
+#include "dwplan/tree_io.hpp"
+#include "task_file.hpp"
+
+namespace dwplan::cli {
+namespace {
+
+struct PlanCommandOptions {
+  CommonOptions common;
+  ChainSourceOptions source;
+  TreeOptions tree;
+  std::string engine = "gram-schmidt";
+  std::string tree_file;
+  std::string task_file;
+  PlannerOptions planner;
+  std::string level_solver = "power";
+  std::vector<int> write_levels;  ///< empty = every solved level
+};
+
+void write_column(const OutputDirectory& out, const std::string& name, const std::string& header,
+                  const Eigen::VectorXd& values) {
+  out.write(name, [&](std::ostream& s) {
+    s << header << '\n' << std::setprecision(17);
+    for (Eigen::Index i = 0; i < values.size(); ++i) s << values[i] << '\n';
+  });
+}
+
+Task make_task(const PlanCommandOptions& o, const ChainSource& source) {
+  if (!o.task_file.empty())
+    return read_task_file(o.task_file, source.chain.states, o.source.chain.h);
+  DWPLAN_REQUIRE(source.world.fractal.has_value(),
+                 "--task FILE.json is required unless --world fractal (whose goal defines q)");
+  Task task;
+  task.h = o.source.chain.h;
+  task.q = source.world.fractal->cost(source.chain.states);
+  task.validate(source.chain.states.rows());
+  return task;
+}
+
+void run_plan(PlanCommandOptions o) {
+  const ChainSource source = load_chain_source(o.source, o.common.threads);
+  const TransitionMatrix& P = source.chain.P;
+
+  DiffusionWaveletTree tree;
+  if (!o.tree_file.empty()) {
+    tree = load_tree_for(o.tree_file, P);
+  } else {
+    TreeOptions tree_options = o.tree;
+    tree_options.engine = kernels::qr_engine_from_string(o.engine);
+    tree_options.threads = o.common.threads;
+    const Eigen::MatrixXd coordinates = source.chain.states;
+    tree = DiffusionWaveletTree::build(P, tree_options, &coordinates);
+  }
+  const Task task = make_task(o, source);
+
+  // The exact baseline: shift-invert with a sparse LU, residual ≤ 1e-12.
+  const QPOperator qp(P, task.weights(), o.common.threads);
+  EigenOptions exact_options;
+  exact_options.tolerance = 1e-12;
+  const EigenResult exact = shift_invert(qp, exact_options);
+  if (exact.z.size() == 0)
+    throw std::runtime_error("the shift-invert reference solve failed: " + exact.message);
+  if (!exact.ok())
+    std::cerr << "dwplan plan: warning: reference solve " << to_string(exact.status) << ": "
+              << exact.message << "\n";
+
+  o.planner.threads = o.common.threads;
+  o.planner.solver = o.level_solver == "arnoldi" ? LevelSolver::arnoldi : LevelSolver::power;
+  o.planner.cold_start_reference = true;
+  const PlanResult plan = plan_multiscale(tree, P, task, o.planner);
+  const std::vector<LevelAccuracy> table =
+      plan_accuracy(tree, P, plan, exact.lambda, exact.z, o.planner.z_floor, o.common.threads);
+
+  const OutputDirectory out(o.common.out);
+  write_column(out, "z.csv", "z", exact.z);
+  write_column(out, "v.csv", "v", value_from_desirability(exact.z));
+  write_column(out, "q.csv", "q", task.q);
+  std::vector<int> levels = o.write_levels;
+  if (levels.empty())
+    for (int j = plan.level; j <= plan.coarsest; ++j) levels.push_back(j);
+  for (int j : levels) {
+    DWPLAN_REQUIRE(j >= plan.level && j <= plan.coarsest,
+                   "--write-levels: level " << j << " was not solved (levels " << plan.level
+                                            << " … " << plan.coarsest << ")");
+    const FlooredDesirability fz =
+        floor_desirability(unpack_to_states(tree, j, plan.at(j).w), o.planner.z_floor);
+    write_column(out, "v_hat_" + std::to_string(j) + ".csv", "v_hat", fz.v);
+  }
+
+  nlohmann::json rows = nlohmann::json::array();
+  for (const LevelAccuracy& a : table) {
+    rows.push_back({{"level", a.level},
+                    {"dim", a.dim},
+                    {"rms_v_error", a.rms_v},
+                    {"max_v_error", a.max_v},
+                    {"lambda_error", a.lambda_error},
+                    {"mean_kl", a.mean_kl},
+                    {"nonpositive", a.nonpositive},
+                    {"floored", a.floored},
+                    {"method", a.method},
+                    {"iterations", a.iterations},
+                    {"cold_iterations", a.cold_iterations},
+                    {"seconds", a.seconds},
+                    {"cold_seconds", a.cold_seconds}});
+  }
+  const Eigen::VectorXd v = value_from_desirability(exact.z);
+  nlohmann::json summary = {{"command", "plan"},
+                            {"h", task.h},
+                            {"states", P.rows()},
+                            {"exact",
+                             {{"solver", "shift_invert"},
+                              {"status", to_string(exact.status)},
+                              {"lambda", exact.lambda},
+                              {"average_cost", average_cost(exact.lambda, task.h)},
+                              {"residual", exact.residual},
+                              {"seconds", exact.seconds},
+                              {"v_range", v.maxCoeff() - v.minCoeff()}}},
+                            {"plan",
+                             {{"level", plan.level},
+                              {"coarsest", plan.coarsest},
+                              {"status", to_string(plan.status)},
+                              {"message", plan.message},
+                              {"lambda", plan.lambda},
+                              {"seconds", plan.seconds},
+                              {"total_matvecs", plan.total_matvecs},
+                              {"total_cold_matvecs", plan.total_cold_matvecs}}},
+                            {"tree_levels", tree.levels()},
+                            {"levels", rows},
+                            {"wall_seconds", elapsed_seconds()}};
+  out.write_text("summary.json", summary.dump(2) + "\n");
+
+  if (!o.common.quiet) {
+    std::cout << "plan: " << P.rows() << " states, exact lambda " << std::setprecision(12)
+              << exact.lambda << " (shift-invert, residual " << std::setprecision(3)
+              << exact.residual << ", " << exact.seconds << " s), v range "
+              << v.maxCoeff() - v.minCoeff() << "\n";
+    std::cout << " level    dim   rms v err   max v err   lambda err     mean KL  nonpos"
+                 "  method  warm it  cold it\n";
+    for (const LevelAccuracy& a : table) {
+      std::cout << std::setw(6) << a.level << std::setw(7) << a.dim << std::setprecision(3)
+                << std::setw(12) << a.rms_v << std::setw(12) << a.max_v << std::setw(13)
+                << a.lambda_error << std::setw(12) << a.mean_kl << std::setw(8) << a.nonpositive
+                << std::setw(8) << a.method << std::setw(9) << a.iterations << std::setw(9)
+                << a.cold_iterations << "\n";
+    }
+    std::cout << "  wrote " << o.common.out
+              << "/{z.csv, v.csv, q.csv, v_hat_<j>.csv, summary.json}\n";
+  }
+}
+
+}  // namespace
+
+void add_plan_command(CLI::App& app) {
+  auto options = std::make_shared<PlanCommandOptions>();
+  CLI::App* command = app.add_subcommand(
+      "plan", "Solve a task by multiscale global planning (phase iii, Algorithm 2)");
+  add_common_options(*command, options->common);
+  add_chain_source_options(*command, options->source, /*allow_saved=*/true);
+  command->add_option("--tree", options->tree_file, "A saved tree (dwplan tree) of this chain");
+  command->add_option("--task", options->task_file,
+                      "Task JSON: cost regions or one q per state (default: the fractal goal)");
+  command->add_option("--eps", options->tree.precision, "Tree QR precision epsilon")
+      ->capture_default_str();
+  command->add_option("--engine", options->engine, "Tree QR engine: gram-schmidt or spqr")
+      ->check(CLI::IsMember({"gram-schmidt", "spqr"}))
+      ->capture_default_str();
+  command->add_option("--level", options->planner.level, "Output level l")->capture_default_str();
+  command
+      ->add_option("--coarsest", options->planner.coarsest,
+                   "Coarsest level J solved (-1 = the tree's)")
+      ->capture_default_str();
+  command->add_option("--solver", options->level_solver, "Level solver: power or arnoldi")
+      ->check(CLI::IsMember({"power", "arnoldi"}))
+      ->capture_default_str();
+  command->add_option("--tolerance", options->planner.tolerance, "Residual tolerance per level")
+      ->capture_default_str();
+  command->add_option("--write-levels", options->write_levels,
+                      "Levels whose v_hat is written (default: all solved)");
+  command->callback([options] { run_plan(*options); });
+}
+
+}  // namespace dwplan::cli
