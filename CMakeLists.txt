@@ -79,6 +79,21 @@ dwplan_add_component(dwplan_io
   SOURCES core/src/atomic_output.cpp core/src/matrix_market.cpp
   DEPENDS Eigen3::Eigen nlohmann_json::nlohmann_json)
 
+# Phase (iii): the LMDP task, full-resolution Perron solvers, accuracy metrics, global planning.
+dwplan_add_component(dwplan_planning
+  SOURCES core/src/task.cpp core/src/linear_operator.cpp core/src/perron_common.cpp
+          core/src/power_iteration.cpp core/src/arnoldi_solvers.cpp core/src/lanczos_solver.cpp
+          core/src/shift_invert_solver.cpp core/src/planning_metrics.cpp
+          core/src/multiscale_planner.cpp
+  DEPENDS dwplan_chain dwplan_tree Eigen3::Eigen TBB::tbb Spectra::Spectra SuiteSparse::UMFPACK
+          PkgConfig::ARPACK)
+
+# Phase (ii): the diffusion wavelet tree, blocked sparse QR per level, save/load, localization.
+dwplan_add_component(dwplan_tree
+  SOURCES core/src/diffusion_wavelet_tree.cpp core/src/tree_io.cpp core/src/localization.cpp
+          kernels/src/sparse_qr.cpp
+  DEPENDS dwplan_chain Eigen3::Eigen TBB::tbb SuiteSparse::SPQR)
+
 add_library(dwplan INTERFACE)
 add_library(dwplan::dwplan ALIAS dwplan)
 target_link_libraries(dwplan INTERFACE ${DWPLAN_COMPONENTS})

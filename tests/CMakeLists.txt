@@ -23,6 +23,14 @@ dwplan_add_test(io_tests
   SOURCES io_test.cpp
   LIBS dwplan_io)
 
+dwplan_add_test(planning_tests
+  SOURCES perron_solvers_test.cpp planning_metrics_test.cpp multiscale_planner_test.cpp
+  LIBS dwplan_planning)
+
+dwplan_add_test(tree_tests
+  SOURCES tree_test.cpp
+  LIBS dwplan_tree)
+
 # The command-line tool, run as a user would (exit codes, messages, output files).
 add_test(NAME cli_tests
          COMMAND ${CMAKE_COMMAND} -DDWPLAN=$<TARGET_FILE:dwplan_cli>

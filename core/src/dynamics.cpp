@@ -49,12 +49,12 @@ void check_step_and_state(const Dynamics& dynamics, const Eigen::VectorXd& x, do
                           const char* what, const char* step_name) {
   DWPLAN_REQUIRE(std::isfinite(h) && h > 0,
                  what << ": " << step_name << " = " << h << " must be finite and > 0");
-  DWPLAN_REQUIRE(x.size() == dynamics.state_dim(),
-                 what << ": state has " << x.size() << " entries, the dynamics' state_dim is "
-                      << dynamics.state_dim());
+  DWPLAN_REQUIRE(x.size() == dynamics.state_dim(), what << ": state has " << x.size()
+                                                        << " entries, the dynamics' state_dim is "
+                                                        << dynamics.state_dim());
   for (Eigen::Index i = 0; i < x.size(); ++i)
-    DWPLAN_REQUIRE(std::isfinite(x[i]), what << ": state entry " << i << " = " << x[i]
-                                             << " is not finite");
+    DWPLAN_REQUIRE(std::isfinite(x[i]),
+                   what << ": state entry " << i << " = " << x[i] << " is not finite");
 }
 
 Eigen::MatrixXd checked_input_matrix(const Dynamics& dynamics, const Eigen::VectorXd& x,
@@ -78,9 +78,9 @@ Moments linearized_moments(const Dynamics& dynamics, const Eigen::VectorXd& x, d
                                                           << " (expected " << d << " x " << d
                                                           << ", finite)");
   const Eigen::VectorXd f = dynamics.drift(x);
-  DWPLAN_REQUIRE(f.size() == d && f.allFinite(),
-                 "linearized_moments: drift has " << f.size() << " entries (expected " << d
-                                                  << ", finite)");
+  DWPLAN_REQUIRE(f.size() == d && f.allFinite(), "linearized_moments: drift has "
+                                                     << f.size() << " entries (expected " << d
+                                                     << ", finite)");
   const Eigen::MatrixXd g = checked_input_matrix(dynamics, x, "linearized_moments");
   const Eigen::MatrixXd b = dynamics.sigma() * g;
   const Eigen::VectorXd c = f - a * x;
@@ -102,9 +102,9 @@ Moments linearized_moments(const Dynamics& dynamics, const Eigen::VectorXd& x, d
   const Eigen::MatrixXd ev = v.exp();
   const Eigen::MatrixXd sigma = ev.bottomRightCorner(d, d).transpose() * ev.topRightCorner(d, d);
   out.cov = 0.5 * (sigma + sigma.transpose());
-  DWPLAN_REQUIRE(out.mean.allFinite() && out.cov.allFinite(),
-                 "linearized_moments: non-finite moments for tau = " << tau
-                                                                     << " (is ‖A τ‖ too large?)");
+  DWPLAN_REQUIRE(
+      out.mean.allFinite() && out.cov.allFinite(),
+      "linearized_moments: non-finite moments for tau = " << tau << " (is ‖A τ‖ too large?)");
   return out;
 }
 
@@ -167,13 +167,12 @@ LinearDynamics::LinearDynamics(Eigen::MatrixXd a, Eigen::VectorXd c, Eigen::Matr
   const Eigen::Index d = a_.rows();
   DWPLAN_REQUIRE(d >= 1 && d <= kMaxStateDim && a_.cols() == d,
                  "LinearDynamics: A is " << a_.rows() << " x " << a_.cols()
-                                         << ", must be square with 1.." << kMaxStateDim
-                                         << " rows");
-  DWPLAN_REQUIRE(c_.size() == d, "LinearDynamics: c has " << c_.size() << " entries, A has "
-                                                          << d << " rows");
+                                         << ", must be square with 1.." << kMaxStateDim << " rows");
+  DWPLAN_REQUIRE(c_.size() == d,
+                 "LinearDynamics: c has " << c_.size() << " entries, A has " << d << " rows");
   DWPLAN_REQUIRE(g_.rows() == d && g_.cols() >= 1,
-                 "LinearDynamics: G is " << g_.rows() << " x " << g_.cols() << ", must have "
-                                         << d << " rows and at least one column");
+                 "LinearDynamics: G is " << g_.rows() << " x " << g_.cols() << ", must have " << d
+                                         << " rows and at least one column");
   DWPLAN_REQUIRE(a_.allFinite() && c_.allFinite() && g_.allFinite(),
                  "LinearDynamics: A, c and G must be finite");
 }

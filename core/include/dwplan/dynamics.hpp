@@ -52,8 +52,8 @@ Moments one_step_moments(const Dynamics& dynamics, const Eigen::VectorXd& x, dou
 /// Exact solution at time tau of the linearized moment dynamics at x (eqs. mean_dyn, Cov_dyn):
 /// dμ/dt = A μ + c, dΣ/dt = A Σ + Σ Aᵀ + B Bᵀ, μ(0) = x, Σ(0) = 0, with A = df/dx(x),
 /// c = f(x) − A x, B = σ G(x), by Van Loan's block matrix exponentials:
-///   exp([[A, c], [0, 0]] τ) = [[e^{Aτ}, ∫₀^τ e^{As} ds c], [0, 1]]  →  μ = e^{Aτ} x + ∫ e^{As} ds c,
-///   exp([[−A, B Bᵀ], [0, Aᵀ]] τ) = [[F11, F12], [0, F22]]             →  Σ = F22ᵀ F12,
+///   exp([[A, c], [0, 0]] τ) = [[e^{Aτ}, ∫₀^τ e^{As} ds c], [0, 1]]  →  μ = e^{Aτ} x + ∫ e^{As} ds
+///   c, exp([[−A, B Bᵀ], [0, Aᵀ]] τ) = [[F11, F12], [0, F22]]             →  Σ = F22ᵀ F12,
 /// symmetrized. Accurate to a few ulps × cond for ‖A τ‖ of order 1 (Eigen's Padé scaling and
 /// squaring). Exact for linear f. Throws InputError like one_step_moments (tau in place of h).
 Moments linearized_moments(const Dynamics& dynamics, const Eigen::VectorXd& x, double tau);

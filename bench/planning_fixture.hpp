@@ -1,0 +1,66 @@
+#pragma once
+// The fractal planning problem of issue 4 (paper Section VI-A, Figs. 3–4), shared by the
+// planning benchmark and the fractal table: world → chain → tree (prebuilt, timed separately)
+// → task q(x) of the world → exact reference by shift-invert at residual ≤ 1e-12.
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <utility>
+
+#include "dwplan/diffusion_wavelet_tree.hpp"
+#include "dwplan/dynamics.hpp"
+#include "dwplan/fractal_world.hpp"
+#include "dwplan/markov_chain.hpp"
+#include "dwplan/perron_solvers.hpp"
+#include "dwplan/task.hpp"
+
+namespace dwplan::bench {
+
+struct FractalPlanning {
+  explicit FractalPlanning(FractalWorld w) : world(std::move(w)) {}
+  int depth = 0;
+  FractalWorld world;
+  MarkovChain chain;
+  DiffusionWaveletTree tree;
+  Task task;
+  Eigen::VectorXd weights;
+  EigenResult reference;  ///< shift_invert, tolerance 1e-12
+  double chain_seconds = 0, tree_seconds = 0;
+};
+
+inline double since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+inline std::unique_ptr<FractalPlanning> make_fractal_planning(int depth, double precision = 1e-6,
+                                                              int threads = 0) {
+  FractalOptions fo;
+  fo.depth = depth;
+  auto f = std::make_unique<FractalPlanning>(make_fractal_world(fo));
+  f->depth = depth;
+  ChainOptions co;
+  co.h = 0.01;
+  co.threads = threads;
+  SingleIntegrator dynamics(2, 1.0);  // σ = 1 (Section VI-A)
+  auto t0 = std::chrono::steady_clock::now();
+  f->chain = build_markov_chain(f->world.states, dynamics, &f->world.world, co);
+  f->chain_seconds = since(t0);
+  TreeOptions to;
+  to.precision = precision;
+  to.threads = threads;
+  to.compute_wavelets = false;  // the planner uses the scaling functions only
+  const Eigen::MatrixXd coords = f->world.states;
+  t0 = std::chrono::steady_clock::now();
+  f->tree = DiffusionWaveletTree::build(f->chain.P, to, &coords);
+  f->tree_seconds = since(t0);
+  f->task.h = co.h;
+  f->task.q = f->world.cost(f->world.states);
+  f->weights = f->task.weights();
+  QPOperator A(f->chain.P, f->weights, threads);
+  EigenOptions eo;
+  eo.tolerance = 1e-12;
+  f->reference = shift_invert(A, eo);
+  return f;
+}
+
+}  // namespace dwplan::bench

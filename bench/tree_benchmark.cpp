@@ -1,0 +1,77 @@
+// Diffusion wavelet tree build (paper Algorithm 1) on the fractal scale family, depths 2–5
+// (2,500 … 312,500 states), 1 and 2 threads, each QR engine. Accuracy and size as counters.
+#include <benchmark/benchmark.h>
+#include <sys/resource.h>
+
+#include <map>
+#include <memory>
+
+#include "dwplan/diffusion_wavelet_tree.hpp"
+#include "dwplan/fractal_world.hpp"
+#include "dwplan/markov_chain.hpp"
+
+namespace {
+
+struct FractalChain {
+  dwplan::FractalWorld world;
+  dwplan::MarkovChain chain;
+};
+
+const FractalChain& fractal_chain(int depth) {
+  static std::map<int, std::unique_ptr<FractalChain>> cache;
+  auto& slot = cache[depth];
+  if (!slot) {
+    dwplan::FractalOptions fo;
+    fo.depth = depth;
+    auto fc = std::make_unique<FractalChain>();
+    fc->world = dwplan::make_fractal_world(fo);
+    const dwplan::SingleIntegrator dynamics(2, 1.0);  // paper Section VI-A: σ = 1, h = 0.01
+    fc->chain = dwplan::build_markov_chain(fc->world.states, dynamics, &fc->world.world,
+                                           dwplan::ChainOptions{});
+    slot = std::move(fc);
+  }
+  return *slot;
+}
+
+double peak_rss_mib() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
+}
+
+// Args: depth, threads, engine (0 = Gram–Schmidt, 1 = SPQR).
+void BM_TreeBuild(benchmark::State& state) {
+  const int depth = static_cast<int>(state.range(0));
+  const FractalChain& fc = fractal_chain(depth);
+  dwplan::TreeOptions options;
+  options.threads = static_cast<int>(state.range(1));
+  options.engine = state.range(2) == 0 ? dwplan::kernels::QrEngineKind::kGramSchmidt
+                                       : dwplan::kernels::QrEngineKind::kSpqr;
+  const Eigen::MatrixXd coords = fc.world.states;
+  dwplan::TreeSummary summary;
+  for (auto _ : state) {
+    const dwplan::DiffusionWaveletTree tree =
+        dwplan::DiffusionWaveletTree::build(fc.chain.P, options, &coords);
+    summary = tree.summary();
+    benchmark::DoNotOptimize(summary.total_nnz);
+  }
+  state.counters["states"] = static_cast<double>(fc.chain.P.rows());
+  state.counters["levels"] = static_cast<double>(summary.levels.size() - 1);
+  state.counters["final_dim"] = static_cast<double>(summary.levels.back().dim);
+  state.counters["total_nnz"] = static_cast<double>(summary.total_nnz);
+  state.counters["max_precision_error"] = summary.max_precision_error;
+  state.counters["max_orthonormality_error"] = summary.max_orthonormality_error;
+  state.counters["peak_rss_MiB"] = peak_rss_mib();
+}
+
+void TreeArgs(benchmark::internal::Benchmark* b) {
+  for (int depth = 2; depth <= 5; ++depth)
+    for (int engine : {0, 1})
+      for (int threads : {1, 2}) b->Args({depth, threads, engine});
+}
+
+BENCHMARK(BM_TreeBuild)->Apply(TreeArgs)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();

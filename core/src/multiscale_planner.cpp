@@ -1,0 +1,277 @@
+#include "dwplan/multiscale_planner.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "dwplan/error.hpp"
+#include "dwplan/linear_operator.hpp"
+#include "dwplan/planning_metrics.hpp"
+
+namespace dwplan {
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+int severity(EigenStatus s) {
+  switch (s) {
+    case EigenStatus::converged:
+      return 0;
+    case EigenStatus::not_converged:
+      return 1;
+    case EigenStatus::numerical_issue:
+      return 2;
+  }
+  return 2;
+}
+
+}  // namespace
+
+const char* to_string(LevelSolver solver) {
+  return solver == LevelSolver::power ? "power" : "arnoldi";
+}
+
+void PlannerOptions::validate(const DiffusionWaveletTree& tree) const {
+  const int J = tree.levels();
+  const int last = coarsest < 0 ? J : coarsest;
+  DWPLAN_REQUIRE(coarsest >= -1 && coarsest <= J,
+                 "PlannerOptions.coarsest = " << coarsest << " must be -1 or in [0, " << J
+                                              << "] (the tree has " << J << " levels)");
+  DWPLAN_REQUIRE(
+      level >= 0 && level <= last,
+      "PlannerOptions.level = " << level << " must be in [0, coarsest = " << last << "]");
+  DWPLAN_REQUIRE(dense_max_size >= 0 && dense_max_size <= 3000,
+                 "PlannerOptions.dense_max_size = " << dense_max_size << " must be in [0, 3000]");
+  DWPLAN_REQUIRE(std::isfinite(tolerance) && tolerance > 0,
+                 "PlannerOptions.tolerance = " << tolerance << " must be > 0");
+  DWPLAN_REQUIRE(max_iterations >= 1,
+                 "PlannerOptions.max_iterations = " << max_iterations << " must be >= 1");
+  DWPLAN_REQUIRE(krylov_dimension >= 0,
+                 "PlannerOptions.krylov_dimension = " << krylov_dimension << " must be >= 0");
+  DWPLAN_REQUIRE(z_floor > 0 && z_floor < 1,
+                 "PlannerOptions.z_floor = " << z_floor << " must be in (0, 1)");
+  DWPLAN_REQUIRE(threads >= 0, "PlannerOptions.threads = " << threads << " must be >= 0");
+}
+
+FlooredDesirability floor_desirability(const Eigen::VectorXd& z_raw, double z_floor) {
+  DWPLAN_REQUIRE(z_floor > 0 && z_floor < 1, "z_floor = " << z_floor << " must be in (0, 1)");
+  DWPLAN_REQUIRE(z_raw.size() > 0 && z_raw.allFinite(), "desirability is empty or not finite");
+  FlooredDesirability out;
+  out.z = z_raw.sum() < 0 ? Eigen::VectorXd(-z_raw) : z_raw;
+  const double zmax = out.z.maxCoeff();
+  DWPLAN_REQUIRE(zmax > 0, "desirability has no positive entry");
+  out.z /= zmax;
+  out.v.resize(out.z.size());
+  for (Eigen::Index n = 0; n < out.z.size(); ++n) {
+    if (out.z[n] <= 0) ++out.nonpositive;
+    if (out.z[n] < z_floor) {
+      out.z[n] = z_floor;
+      ++out.floored;
+    }
+    out.v[n] = -std::log(out.z[n]);
+  }
+  return out;
+}
+
+Eigen::VectorXd unpack_to_states(const DiffusionWaveletTree& tree, int j,
+                                 const Eigen::VectorXd& w) {
+  DWPLAN_REQUIRE(j >= 0 && j <= tree.levels(),
+                 "unpack_to_states: level " << j << " not in [0, " << tree.levels() << "]");
+  DWPLAN_REQUIRE(w.size() == tree.dim(j), "unpack_to_states: w has "
+                                              << w.size() << " values, level " << j << " has "
+                                              << tree.dim(j));
+  if (j == 0) return w;
+  return tree.scaling_functions(j) * w;
+}
+
+const PlannerLevel& PlanResult::at(int j) const {
+  DWPLAN_REQUIRE(j >= level && j < level + static_cast<int>(levels.size()),
+                 "PlanResult::at: level " << j << " was not solved (levels " << level << " … "
+                                          << level + static_cast<int>(levels.size()) - 1 << ")");
+  return levels[j - level];
+}
+
+PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMatrix& P,
+                           const Task& task, const PlannerOptions& options) {
+  const auto t_start = std::chrono::steady_clock::now();
+  DWPLAN_REQUIRE(P.rows() == P.cols(), "plan: P is " << P.rows() << " x " << P.cols());
+  DWPLAN_REQUIRE(tree.levels() >= 0 && tree.states() == P.rows(),
+                 "plan: the tree has " << tree.states() << " states, the chain " << P.rows());
+  task.validate(P.rows());
+  options.validate(tree);
+  const int l = options.level;
+  const int J = options.coarsest < 0 ? tree.levels() : options.coarsest;
+
+  PlanResult result;
+  result.level = l;
+  result.coarsest = J;
+  result.levels.resize(J - l + 1);
+
+  // Fine to coarse: the compressed operators (Alg. 2 lines 1–4), kept column-major for the
+  // products and row-major for the parallel mat-vec.
+  const auto t_compress = std::chrono::steady_clock::now();
+  const Eigen::VectorXd weights = task.weights();
+  std::vector<TransitionMatrix> M(J - l + 1);
+  {
+    auto t0 = std::chrono::steady_clock::now();
+    const TransitionMatrix qp = qp_matrix(P, weights);
+    SparseMatrixD current;
+    if (l == 0) {
+      M[0] = qp;
+      current = qp;
+    } else {
+      const SparseMatrixD& phi = tree.scaling_functions(l);
+      const SparseMatrixD qp_phi = qp * phi;
+      current = SparseMatrixD(phi.transpose()) * qp_phi;
+      M[0] = current;
+    }
+    result.levels[0].compress_seconds = seconds_since(t0);
+    for (int j = l; j < J; ++j) {
+      t0 = std::chrono::steady_clock::now();
+      const SparseMatrixD& B = tree.basis_change(j);
+      const SparseMatrixD MB = current * B;
+      current = SparseMatrixD(B.transpose()) * MB;
+      M[j + 1 - l] = current;
+      result.levels[j + 1 - l].compress_seconds = seconds_since(t0);
+    }
+  }
+  result.compress_seconds = seconds_since(t_compress);
+
+  // Coarse to fine (Alg. 2 lines 5–9).
+  const auto t_solve = std::chrono::steady_clock::now();
+  Eigen::VectorXd w_next;  // w_{j+1}
+  for (int j = J; j >= l; --j) {
+    PlannerLevel& out = result.levels[j - l];
+    const TransitionMatrix& Mj = M[j - l];
+    out.level = j;
+    out.dim = Mj.rows();
+    out.nnz = Mj.nonZeros();
+    DWPLAN_DEMAND(out.dim == tree.dim(j),
+                  "M_" << j << " has " << out.dim << " rows, tree dim " << tree.dim(j));
+    Eigen::VectorXd start =
+        j == J ? Eigen::VectorXd::Ones(out.dim) : Eigen::VectorXd(tree.basis_change(j) * w_next);
+    EigenOptions eo;
+    eo.tolerance = options.tolerance;
+    eo.max_iterations = options.max_iterations;
+    eo.krylov_dimension = options.krylov_dimension;
+    eo.perron = false;  // compressed eigenvectors need not be positive
+    EigenResult solved;
+    const bool dense = out.dim <= options.dense_max_size ||
+                       (options.solver == LevelSolver::arnoldi && out.dim < 3);
+    if (dense) {
+      out.method = "dense";
+      solved = dense_eigen(Eigen::MatrixXd(Mj), eo);
+    } else {
+      SparseOperator op(Mj, options.threads);
+      out.method = to_string(options.solver);
+      auto run = [&](const Eigen::VectorXd& s) {
+        EigenOptions o = eo;
+        o.start = s;
+        if (o.krylov_dimension > out.dim) o.krylov_dimension = 0;
+        return options.solver == LevelSolver::power ? power_iteration(op, o)
+                                                    : arnoldi_spectra(op, o);
+      };
+      if (!(start.norm() > 0) || !start.allFinite()) start = Eigen::VectorXd::Ones(out.dim);
+      solved = run(start);
+      if (options.cold_start_reference) {
+        const EigenResult cold = run(Eigen::VectorXd::Ones(out.dim));
+        out.cold_iterations = cold.iterations;
+        out.cold_matvecs = cold.matvecs;
+        out.cold_seconds = cold.seconds;
+        out.cold_status = cold.status;
+        result.total_cold_matvecs += cold.matvecs;
+      }
+    }
+    out.status = solved.status;
+    out.message = solved.message;
+    out.lambda = solved.lambda;
+    out.residual = solved.residual;
+    out.iterations = solved.iterations;
+    out.matvecs = solved.matvecs;
+    out.seconds = solved.seconds;
+    result.total_matvecs += solved.matvecs;
+    // Keep the best available vector; orient it like the warm start (the coarsest: Σ Φ_J w > 0).
+    Eigen::VectorXd w = solved.z.size() == out.dim ? solved.z : start;
+    if (j == J) {
+      if (unpack_to_states(tree, j, w).sum() < 0) w = -w;
+    } else if (w.dot(start) < 0) {
+      w = -w;
+    }
+    out.w = w;
+    w_next = w;
+  }
+  // Worst status over the levels; message of the first (coarsest) non-converged one.
+  result.status = EigenStatus::converged;
+  for (int j = J; j >= l; --j) {
+    const PlannerLevel& lv = result.levels[j - l];
+    if (severity(lv.status) > severity(result.status)) result.status = lv.status;
+    if (lv.status != EigenStatus::converged && result.message.empty()) {
+      std::ostringstream m;
+      m << "level " << j << " (" << lv.method << "): " << to_string(lv.status) << ": "
+        << lv.message;
+      result.message = m.str();
+    }
+  }
+  result.solve_seconds = seconds_since(t_solve);
+
+  // ẑ_l = Φ_l w_l (Alg. 2 line 10) and the floor policy.
+  const auto t_unpack = std::chrono::steady_clock::now();
+  const PlannerLevel& finest = result.levels[0];
+  result.lambda = finest.lambda;
+  Eigen::VectorXd z_raw = unpack_to_states(tree, l, finest.w);
+  if (!z_raw.allFinite() || !(z_raw.cwiseAbs().maxCoeff() > 0) ||
+      !((z_raw.sum() < 0 ? -z_raw : z_raw).maxCoeff() > 0)) {
+    // No usable vector (a failed solve): fall back to the uniform desirability, flagged.
+    z_raw = Eigen::VectorXd::Ones(P.rows());
+    result.status = EigenStatus::numerical_issue;
+    result.message += result.message.empty() ? "" : "; ";
+    result.message += "unpacked desirability unusable, replaced by 1";
+  }
+  FlooredDesirability fd = floor_desirability(z_raw, options.z_floor);
+  result.z = std::move(fd.z);
+  result.v = std::move(fd.v);
+  result.nonpositive = fd.nonpositive;
+  result.floored = fd.floored;
+  result.unpack_seconds = seconds_since(t_unpack);
+  result.seconds = seconds_since(t_start);
+  return result;
+}
+
+std::vector<LevelAccuracy> plan_accuracy(const DiffusionWaveletTree& tree,
+                                         const TransitionMatrix& P, const PlanResult& plan,
+                                         double lambda, const Eigen::VectorXd& z, double z_floor,
+                                         int threads) {
+  DWPLAN_REQUIRE(z.size() == P.rows(), "plan_accuracy: reference z has "
+                                           << z.size() << " values for " << P.rows() << " states");
+  DWPLAN_REQUIRE(z.allFinite() && z.minCoeff() > 0, "plan_accuracy: reference z must be > 0");
+  const Eigen::VectorXd v = value_from_desirability(z);
+  std::vector<LevelAccuracy> table;
+  for (const PlannerLevel& lv : plan.levels) {
+    LevelAccuracy row;
+    row.level = lv.level;
+    row.dim = lv.dim;
+    row.method = lv.method;
+    row.iterations = lv.iterations;
+    row.cold_iterations = lv.cold_iterations;
+    row.seconds = lv.seconds;
+    row.cold_seconds = lv.cold_seconds;
+    const FlooredDesirability fd =
+        floor_desirability(unpack_to_states(tree, lv.level, lv.w), z_floor);
+    row.nonpositive = fd.nonpositive;
+    row.floored = fd.floored;
+    const AccuracyReport rep = accuracy_report(P, lambda, v, lv.lambda, fd.v, threads);
+    row.rms_v = rep.value.rms;
+    row.max_v = rep.value.max;
+    row.lambda_error = rep.lambda_relative_error;
+    row.mean_kl = rep.mean_kl;
+    table.push_back(row);
+  }
+  std::sort(table.begin(), table.end(),
+            [](const LevelAccuracy& a, const LevelAccuracy& b) { return a.level < b.level; });
+  return table;
+}
+
+}  // namespace dwplan
