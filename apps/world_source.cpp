@@ -15,6 +15,9 @@ void add_world_source_options(CLI::App& command, WorldSourceOptions& options) {
       .add_option("--samples-per-room", options.fractal.samples_per_room,
                   "Fractal samples per room")
       ->capture_default_str();
+  command.add_flag("!--iid-samples", options.fractal.stratified,
+                   "Fractal: i.i.d. uniform samples per room instead of stratified (one per cell "
+                   "of an m x m grid of the room; see datasets/fractal/README.md)");
   command.add_option("--samples", options.samples, "States sampled in a JSON world")
       ->capture_default_str();
   command.add_option("--seed", options.fractal.seed, "Sampling seed")->capture_default_str();
