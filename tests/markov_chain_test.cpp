@@ -213,6 +213,44 @@ TEST(MarkovChain, OneAndTwoThreadsBitIdentical) {
   EXPECT_EQ(a.removed_by_obstacles, b.removed_by_obstacles);
 }
 
+TEST(MarkovChain, UnderestimatedCapacityGrowsAndMatchesPermutedChain) {
+  // P's arrays are sized from every 2nd row here (N = 10,000): put isolated states at even
+  // indices and a dense cluster at odd ones, so the estimate is ~100× too small and the arrays
+  // must grow many times; the permuted set (cluster at even indices) is estimated well. Both
+  // must give the same chain up to the permutation (column order, hence rounding, differs).
+  const std::int64_t n = 10000;
+  const StateSet cluster =
+      random_points(n / 2, Eigen::Vector2d(0, 0), Eigen::Vector2d(0.3, 0.3), 11);
+  StateSet a(n, 2), b(n, 2);
+  for (std::int64_t i = 0; i < n / 2; ++i) {
+    const Eigen::RowVector2d far(10.0 + 10.0 * static_cast<double>(i), -50.0);
+    a.row(2 * i) = far;
+    a.row(2 * i + 1) = cluster.row(i);
+    b.row(2 * i) = cluster.row(i);
+    b.row(2 * i + 1) = far;
+  }
+  const SingleIntegrator dyn(2, 1.0);
+  ChainOptions opt;
+  opt.h = 1e-4;
+  opt.allow_self_loops = true;
+  opt.importance_weights = false;
+  const MarkovChain ca = build_markov_chain(a, dyn, nullptr, opt);
+  const MarkovChain cb = build_markov_chain(b, dyn, nullptr, opt);
+  expect_stochastic(ca.P);
+  EXPECT_EQ(ca.summary.self_loops_added, n / 2);
+  EXPECT_GT(ca.summary.nnz, 50 * n);
+  ASSERT_EQ(ca.summary.nnz, cb.summary.nnz);
+  auto swap_parity = [](Eigen::Index i) { return i % 2 == 0 ? i + 1 : i - 1; };
+  double worst = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    ASSERT_EQ(ca.P.row(i).nonZeros(), cb.P.row(swap_parity(i)).nonZeros());
+    for (TransitionMatrix::InnerIterator it(ca.P, i); it; ++it)
+      worst =
+          std::max(worst, std::abs(it.value() - cb.P.coeff(swap_parity(i), swap_parity(it.col()))));
+  }
+  EXPECT_LE(worst, 1e-15);
+}
+
 TEST(MarkovChain, AnisotropicDoubleIntegratorMatchesSigmaInTheInterior) {
   // h = 0.1, gain 1, σ = 1: Σ = [[h³/3, h²/2], [h²/2, h]], correlation √3/2, std (0.018, 0.32).
   const double h = 0.1;
@@ -434,6 +472,17 @@ TEST(MarkovChain, FractalDepth2ChainIsIrreducibleWithEveryDoorwayUsed) {
                            build_markov_chain(fw.states, dyn, &fw.world, o2));
     }
   }
+}
+
+TEST(MarkovChain, MoveKeepsTheSameArrays) {
+  const StateSet x = random_points(500, Eigen::Vector2d(0, 0), Eigen::Vector2d(1, 1), 12);
+  MarkovChain a = build_markov_chain(x, SingleIntegrator(2, 1.0), nullptr, ChainOptions());
+  const double* values = a.P.valuePtr();
+  const MarkovChain b(std::move(a));
+  EXPECT_EQ(b.P.valuePtr(), values);  // no deep copy
+  MarkovChain c;
+  c = build_markov_chain(x, SingleIntegrator(2, 1.0), nullptr, ChainOptions());
+  expect_bit_identical(b, c);
 }
 
 TEST(MarkovChain, ErrorStatsNearestRank) {

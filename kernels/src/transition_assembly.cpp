@@ -2,12 +2,12 @@
 // (paper eq. approx_Gaussian). See transition_assembly.hpp for the algorithm.
 #include "dwplan/kernels/transition_assembly.hpp"
 
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
-#include <cstring>
 #include <limits>
 #include <sstream>
 #include <vector>
@@ -56,64 +56,19 @@ double whitened_norm2(const double* l, int d, double* v) {
   return q;
 }
 
-// Exact-size storage of one chunk's (value, column) pairs, mapped straight from the OS (and
-// pre-faulted) on Linux so that freeing it really returns the pages: while the chunks are
-// copied into P, the resident total stays about one P instead of two.
-class ChunkBlock {
- public:
-  ChunkBlock() = default;
-  ChunkBlock(const ChunkBlock&) = delete;
-  ChunkBlock& operator=(const ChunkBlock&) = delete;
-  ~ChunkBlock() { release(); }
-
-  void assign(const std::vector<double>& vals, const std::vector<std::int32_t>& cols) {
-    release();
-    size_ = vals.size();
-    if (size_ == 0) return;
-    bytes_ = size_ * (sizeof(double) + sizeof(std::int32_t));
-#if defined(__linux__)
-    void* p = mmap(nullptr, bytes_, PROT_READ | PROT_WRITE,
-                   MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
-    if (p == MAP_FAILED) throw std::bad_alloc();
-    mapped_ = true;
-#else
-    void* p = std::malloc(bytes_);
-    if (p == nullptr) throw std::bad_alloc();
-#endif
-    data_ = static_cast<char*>(p);
-    std::memcpy(data_, vals.data(), size_ * sizeof(double));
-    std::memcpy(data_ + size_ * sizeof(double), cols.data(), size_ * sizeof(std::int32_t));
-  }
-  std::size_t size() const { return size_; }
-  const double* vals() const { return reinterpret_cast<const double*>(data_); }
-  const std::int32_t* cols() const {
-    return reinterpret_cast<const std::int32_t*>(data_ + size_ * sizeof(double));
-  }
-  void release() {
-    if (data_ == nullptr) return;
-#if defined(__linux__)
-    if (mapped_) munmap(data_, bytes_);
-#else
-    std::free(data_);
-#endif
-    data_ = nullptr;
-    size_ = bytes_ = 0;
-  }
-
- private:
-  char* data_ = nullptr;
-  std::size_t size_ = 0, bytes_ = 0;
-  bool mapped_ = false;
-};
-
-struct ChunkOut {
-  ChunkBlock block;
+// One pipeline token's buffers, reused for every chunk the token carries.
+struct ChunkWork {
+  std::int64_t chunk = 0;
+  std::vector<std::int32_t> cols;
+  std::vector<double> vals;
+  std::vector<std::int32_t> row_nnz;
   std::vector<std::int32_t> isolated;
   std::int64_t candidates = 0, removed = 0;
   std::int64_t first_bad_cov = -1;
+  std::vector<Neighbour> nb;
 };
 
-// Large arrays of P are filled once, front to back: ask for transparent huge pages (fewer page
+// The final arrays are written once, front to back: ask for transparent huge pages (fewer page
 // faults, which are expensive in virtual machines). Advisory only.
 void advise_huge_pages(void* p, std::size_t bytes) {
 #if defined(__linux__) && defined(MADV_HUGEPAGE)
@@ -181,6 +136,7 @@ AssemblyResult assemble_transitions(const NeighbourIndex& index, const StateSet&
   const double r2 = r * r;
   const double search_inflation = 1.0 + 1e-12;
   const double* dens = density ? density->data() : nullptr;
+  const int threads = resolve_threads(options.threads);
 
   // Segment tests are skipped for pairs the clearance balls prove free: with c = clearance,
   // ‖x_n − x_m‖ < c_n + c_m puts the segment inside B(x_n, c_n) ∪ B(x_m, c_m), which holds no
@@ -188,116 +144,196 @@ AssemblyResult assemble_transitions(const NeighbourIndex& index, const StateSet&
   std::vector<double> clearance;
   if (world != nullptr) {
     clearance.resize(static_cast<std::size_t>(n));
-    parallel_for_chunks(n, 4096, options.threads, [&](std::int64_t begin, std::int64_t end) {
+    parallel_for_chunks(n, 4096, threads, [&](std::int64_t begin, std::int64_t end) {
       for (std::int64_t i = begin; i < end; ++i)
         clearance[static_cast<std::size_t>(i)] = world->clearance(x.row(i).data());
     });
   }
 
-  const std::int64_t chunk_rows = options.rows_per_chunk;
-  const std::int64_t chunks = (n + chunk_rows - 1) / chunk_rows;
-  std::vector<ChunkOut> out(static_cast<std::size_t>(chunks));
-  std::vector<std::int32_t> row_nnz(static_cast<std::size_t>(n), 0);
-
-  parallel_for_chunks(chunks, 1, options.threads, [&](std::int64_t c_begin, std::int64_t c_end) {
-    // Per-thread scratch, reused across chunks (no allocation once warm).
-    thread_local std::vector<Neighbour> nb;
-    thread_local std::vector<std::int32_t> cols;
-    thread_local std::vector<double> vals;
+  // Row n's candidates (within the Mahalanobis radius) as (column, q), columns ascending.
+  // Returns false when Σ_n is not positive definite or μ_n is not finite.
+  auto candidates_of = [&](std::int64_t row, std::vector<Neighbour>& nb, auto&& emit) {
     double l[kMaxStateDim * kMaxStateDim];
     double v[kMaxStateDim];
-    for (std::int64_t c = c_begin; c < c_end; ++c) {
-      ChunkOut& co = out[static_cast<std::size_t>(c)];
-      const std::int64_t begin = c * chunk_rows, end = std::min(n, begin + chunk_rows);
-      cols.clear();
-      vals.clear();
-      for (std::int64_t row = begin; row < end; ++row) {
-        const double* xn = x.row(row).data();
-        const double* mu = means.row(row).data();
-        const double* cov = covariances.row(row).data();
-        bool usable = true;
-        for (int i = 0; i < d; ++i) usable = usable && std::isfinite(mu[i]);
-        std::copy(cov, cov + d * d, l);
-        if (!usable || !cholesky_lower(l, d)) {
-          if (co.first_bad_cov < 0) co.first_bad_cov = row;
-          continue;
-        }
-        const double radius = r * std::sqrt(max_eigenvalue_symmetric(cov, d)) * search_inflation;
-        index.radius_search(mu, radius, nb, NeighbourIndex::Order::by_index);
-        const std::size_t start = cols.size();
-        double qmin = std::numeric_limits<double>::infinity();
-        bool other = false;
-        for (const Neighbour& cand : nb) {
-          const double* xm = x.row(cand.index).data();
-          for (int i = 0; i < d; ++i) v[i] = xm[i] - mu[i];
-          const double q = whitened_norm2(l, d, v);
-          if (!(q <= r2)) continue;
-          ++co.candidates;
-          if (world != nullptr && cand.index != row) {
-            double dist2 = 0;
-            for (int i = 0; i < d; ++i) dist2 += (xm[i] - xn[i]) * (xm[i] - xn[i]);
-            const double reach = clearance[static_cast<std::size_t>(row)] +
-                                 clearance[static_cast<std::size_t>(cand.index)];
-            if (!(dist2 < reach * reach) && !world->segment_free(xn, xm)) {
-              ++co.removed;
-              continue;
-            }
-          }
-          other = other || cand.index != row;
-          cols.push_back(cand.index);
-          vals.push_back(q);
-          qmin = std::min(qmin, q);
-        }
-        if (!other) {
-          co.isolated.push_back(static_cast<std::int32_t>(row));
-          cols.resize(start);
-          vals.resize(start);
-          if (options.allow_self_loops) {
-            cols.push_back(static_cast<std::int32_t>(row));
-            vals.push_back(1.0);
-            row_nnz[static_cast<std::size_t>(row)] = 1;
-          }
-          continue;
-        }
-        // Weights exp(−(q − q_min)/2) / Ψ(x_m); drop exact zeros (only when r is huge), sum in
-        // column order, normalize.
-        std::size_t w = start;
-        double sum = 0;
-        for (std::size_t k = start; k < cols.size(); ++k) {
-          double weight = std::exp(-0.5 * (vals[k] - qmin));
-          if (dens) weight /= dens[cols[k]];
-          if (weight == 0) continue;
-          cols[w] = cols[k];
-          vals[w] = weight;
-          sum += weight;
-          ++w;
-        }
-        DWPLAN_DEMAND(sum > 0 && std::isfinite(sum), "row " << row << " weight sum " << sum);
-        cols.resize(w);
-        vals.resize(w);
-        for (std::size_t k = start; k < w; ++k) vals[k] /= sum;
-        row_nnz[static_cast<std::size_t>(row)] = static_cast<std::int32_t>(w - start);
-      }
-      co.block.assign(vals, cols);
+    const double* mu = means.row(row).data();
+    const double* cov = covariances.row(row).data();
+    bool usable = true;
+    for (int i = 0; i < d; ++i) usable = usable && std::isfinite(mu[i]);
+    std::copy(cov, cov + d * d, l);
+    if (!usable || !cholesky_lower(l, d)) return false;
+    const double radius = r * std::sqrt(max_eigenvalue_symmetric(cov, d)) * search_inflation;
+    index.radius_search(mu, radius, nb, NeighbourIndex::Order::by_index);
+    for (const Neighbour& cand : nb) {
+      const double* xm = x.row(cand.index).data();
+      for (int i = 0; i < d; ++i) v[i] = xm[i] - mu[i];
+      const double q = whitened_norm2(l, d, v);
+      if (q <= r2) emit(cand.index, q);
     }
-  });
+    return true;
+  };
 
-  // Errors, in row order (deterministic messages).
+  // Capacity of P's arrays: the candidate count of every 64th row (or so), scaled, plus 5 %
+  // (candidates bound the nonzeros). Exceeding it only costs a reallocation.
+  std::int64_t capacity = 0;
+  {
+    const std::int64_t stride = std::max<std::int64_t>(1, n / 4096);
+    const std::int64_t samples = (n + stride - 1) / stride;
+    std::vector<std::int64_t> count(static_cast<std::size_t>(samples), 0);
+    parallel_for_chunks(samples, 64, threads, [&](std::int64_t begin, std::int64_t end) {
+      std::vector<Neighbour> nb;
+      for (std::int64_t s = begin; s < end; ++s)
+        candidates_of(s * stride, nb, [&](std::int32_t, double) { ++count[s]; });
+    });
+    std::int64_t total = 0;
+    for (std::int64_t c : count) total += c;
+    capacity = static_cast<std::int64_t>(1.05 * static_cast<double>(total) *
+                                         static_cast<double>(n) / static_cast<double>(samples)) +
+               1024;
+    capacity = std::min<std::int64_t>(capacity, std::numeric_limits<std::int32_t>::max() - 1);
+  }
+
   AssemblyResult result;
+  auto& p = result.P;
+  p.resize(n, n);
+  p.data().resize(capacity);
+  advise_huge_pages(p.innerIndexPtr(), static_cast<std::size_t>(capacity) * sizeof(std::int32_t));
+  advise_huge_pages(p.valuePtr(), static_cast<std::size_t>(capacity) * sizeof(double));
+  std::int32_t* outer = p.outerIndexPtr();
+  outer[0] = 0;
+  std::int64_t nnz = 0;
   std::int64_t isolated = 0;
   std::vector<std::int32_t> first_isolated;
-  for (const ChunkOut& co : out) {
-    DWPLAN_REQUIRE(co.first_bad_cov < 0,
-                   "assemble_transitions: the one-step covariance of state "
-                       << co.first_bad_cov
-                       << " is not positive definite or its mean is not finite (the diffusion "
-                          "must be nondegenerate, e.g. a controllable (A, B))");
-    isolated += static_cast<std::int64_t>(co.isolated.size());
-    for (std::int32_t i : co.isolated)
+  std::int64_t first_bad_cov = -1;
+
+  // Ordered pipeline: chunks are computed in parallel into a token's buffers and appended to
+  // P's arrays strictly in chunk order, so the bits never depend on scheduling.
+  const std::int64_t chunk_rows = options.rows_per_chunk;
+  const std::int64_t chunks = (n + chunk_rows - 1) / chunk_rows;
+  const std::size_t tokens = static_cast<std::size_t>(2 * threads);
+  std::vector<ChunkWork> work(tokens);
+  std::int64_t next_chunk = 0;
+
+  auto compute = [&](ChunkWork* w) -> ChunkWork* {
+    const std::int64_t begin = w->chunk * chunk_rows, end = std::min(n, begin + chunk_rows);
+    w->cols.clear();
+    w->vals.clear();
+    w->row_nnz.assign(static_cast<std::size_t>(end - begin), 0);
+    w->isolated.clear();
+    w->candidates = w->removed = 0;
+    w->first_bad_cov = -1;
+    for (std::int64_t row = begin; row < end; ++row) {
+      const double* xn = x.row(row).data();
+      const std::size_t start = w->cols.size();
+      double qmin = std::numeric_limits<double>::infinity();
+      bool other = false;
+      const bool ok = candidates_of(row, w->nb, [&](std::int32_t m, double q) {
+        ++w->candidates;
+        if (world != nullptr && m != row) {
+          const double* xm = x.row(m).data();
+          double dist2 = 0;
+          for (int i = 0; i < d; ++i) dist2 += (xm[i] - xn[i]) * (xm[i] - xn[i]);
+          const double reach =
+              clearance[static_cast<std::size_t>(row)] + clearance[static_cast<std::size_t>(m)];
+          if (!(dist2 < reach * reach) && !world->segment_free(xn, xm)) {
+            ++w->removed;
+            return;
+          }
+        }
+        other = other || m != row;
+        w->cols.push_back(m);
+        w->vals.push_back(q);
+        qmin = std::min(qmin, q);
+      });
+      if (!ok) {
+        if (w->first_bad_cov < 0) w->first_bad_cov = row;
+        continue;
+      }
+      if (!other) {
+        w->isolated.push_back(static_cast<std::int32_t>(row));
+        w->cols.resize(start);
+        w->vals.resize(start);
+        if (options.allow_self_loops) {
+          w->cols.push_back(static_cast<std::int32_t>(row));
+          w->vals.push_back(1.0);
+          w->row_nnz[static_cast<std::size_t>(row - begin)] = 1;
+        }
+        continue;
+      }
+      // Weights exp(−(q − q_min)/2) / Ψ(x_m); drop exact zeros (only when r is huge), sum in
+      // column order, normalize.
+      std::size_t k_out = start;
+      double sum = 0;
+      for (std::size_t k = start; k < w->cols.size(); ++k) {
+        double weight = std::exp(-0.5 * (w->vals[k] - qmin));
+        if (dens) weight /= dens[w->cols[k]];
+        if (weight == 0) continue;
+        w->cols[k_out] = w->cols[k];
+        w->vals[k_out] = weight;
+        sum += weight;
+        ++k_out;
+      }
+      DWPLAN_DEMAND(sum > 0 && std::isfinite(sum), "row " << row << " weight sum " << sum);
+      w->cols.resize(k_out);
+      w->vals.resize(k_out);
+      for (std::size_t k = start; k < k_out; ++k) w->vals[k] /= sum;
+      w->row_nnz[static_cast<std::size_t>(row - begin)] = static_cast<std::int32_t>(k_out - start);
+    }
+    return w;
+  };
+
+  auto append = [&](ChunkWork* w) {
+    const std::int64_t begin = w->chunk * chunk_rows;
+    const auto size = static_cast<std::int64_t>(w->cols.size());
+    DWPLAN_REQUIRE(nnz + size < std::numeric_limits<std::int32_t>::max(),
+                   "assemble_transitions: more than 2^31 - 1 nonzeros");
+    if (nnz + size > capacity) {  // under-estimated: grow by half (copies what is written)
+      capacity = std::min<std::int64_t>(std::max(nnz + size, capacity + capacity / 2),
+                                        std::numeric_limits<std::int32_t>::max() - 1);
+      p.data().resize(capacity);
+      outer = p.outerIndexPtr();
+    }
+    std::copy(w->cols.begin(), w->cols.end(), p.innerIndexPtr() + nnz);
+    std::copy(w->vals.begin(), w->vals.end(), p.valuePtr() + nnz);
+    for (std::size_t i = 0; i < w->row_nnz.size(); ++i)
+      outer[begin + static_cast<std::int64_t>(i) + 1] =
+          outer[begin + static_cast<std::int64_t>(i)] + w->row_nnz[i];
+    nnz += size;
+    result.candidates += w->candidates;
+    result.removed_by_obstacles += w->removed;
+    isolated += static_cast<std::int64_t>(w->isolated.size());
+    for (std::int32_t i : w->isolated)
       if (first_isolated.size() < 10) first_isolated.push_back(i);
-    result.candidates += co.candidates;
-    result.removed_by_obstacles += co.removed;
-  }
+    if (first_bad_cov < 0) first_bad_cov = w->first_bad_cov;
+  };
+
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    tbb::parallel_pipeline(
+        tokens,
+        tbb::make_filter<void, ChunkWork*>(
+            tbb::filter_mode::serial_in_order,
+            [&](tbb::flow_control& fc) -> ChunkWork* {
+              if (next_chunk >= chunks) {
+                fc.stop();
+                return nullptr;
+              }
+              // At most `tokens` chunks are in flight and they
+              // leave in order, so this slot is free.
+              ChunkWork* w =
+                  &work[static_cast<std::size_t>(next_chunk % static_cast<std::int64_t>(tokens))];
+              w->chunk = next_chunk++;
+              return w;
+            }) &
+            tbb::make_filter<ChunkWork*, ChunkWork*>(tbb::filter_mode::parallel, compute) &
+            tbb::make_filter<ChunkWork*, void>(tbb::filter_mode::serial_in_order, append));
+  });
+  std::vector<ChunkWork>().swap(work);
+
+  DWPLAN_REQUIRE(first_bad_cov < 0,
+                 "assemble_transitions: the one-step covariance of state "
+                     << first_bad_cov
+                     << " is not positive definite or its mean is not finite (the diffusion "
+                        "must be nondegenerate, e.g. a controllable (A, B))");
   if (isolated > 0 && !options.allow_self_loops) {
     std::ostringstream msg;
     msg << isolated << " of " << n
@@ -308,38 +344,8 @@ AssemblyResult assemble_transitions(const NeighbourIndex& index, const StateSet&
     throw InputError(msg.str());
   }
   result.self_loops_added = options.allow_self_loops ? isolated : 0;
-
-  // Row pointers by prefix sum, then copy each chunk into place and free it.
-  std::vector<std::int64_t> chunk_offset(static_cast<std::size_t>(chunks) + 1, 0);
-  for (std::int64_t c = 0; c < chunks; ++c)
-    chunk_offset[static_cast<std::size_t>(c) + 1] =
-        chunk_offset[static_cast<std::size_t>(c)] +
-        static_cast<std::int64_t>(out[static_cast<std::size_t>(c)].block.size());
-  const std::int64_t nnz = chunk_offset.back();
-  DWPLAN_REQUIRE(nnz < std::numeric_limits<std::int32_t>::max(),
-                 "assemble_transitions: " << nnz << " nonzeros exceed the 32-bit sparse index");
-  auto& p = result.P;
-  p.resize(n, n);
-  p.resizeNonZeros(nnz);
-  std::int32_t* outer = p.outerIndexPtr();
-  outer[0] = 0;
-  for (std::int64_t row = 0; row < n; ++row)
-    outer[row + 1] = outer[row] + row_nnz[static_cast<std::size_t>(row)];
-  DWPLAN_DEMAND(outer[n] == nnz, "row counts " << outer[n] << " vs chunk sizes " << nnz);
-  std::vector<std::int32_t>().swap(row_nnz);
-  std::int32_t* inner = p.innerIndexPtr();
-  double* values = p.valuePtr();
-  advise_huge_pages(inner, static_cast<std::size_t>(nnz) * sizeof(std::int32_t));
-  advise_huge_pages(values, static_cast<std::size_t>(nnz) * sizeof(double));
-  parallel_for_chunks(chunks, 1, options.threads, [&](std::int64_t c_begin, std::int64_t c_end) {
-    for (std::int64_t c = c_begin; c < c_end; ++c) {
-      ChunkBlock& block = out[static_cast<std::size_t>(c)].block;
-      const std::int64_t off = chunk_offset[static_cast<std::size_t>(c)];
-      std::copy(block.cols(), block.cols() + block.size(), inner + off);
-      std::copy(block.vals(), block.vals() + block.size(), values + off);
-      block.release();
-    }
-  });
+  DWPLAN_DEMAND(outer[n] == nnz, "row pointers end at " << outer[n] << ", nonzeros " << nnz);
+  p.data().resize(nnz);  // keeps the allocation; the unused tail was never touched
   return result;
 }
 

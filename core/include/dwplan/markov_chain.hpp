@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dwplan/dynamics.hpp"
@@ -79,6 +80,24 @@ struct MarkovChain {
   Eigen::VectorXd density;  ///< Ψ(x_m), the kernel density estimate (empty without weights)
   TransitionMatrix P;
   ChainSummary summary;
+
+  MarkovChain() = default;
+  MarkovChain(const MarkovChain&) = default;
+  MarkovChain& operator=(const MarkovChain&) = default;
+  /// Moves really move: Eigen 3.4's SparseMatrix has no move operations (an std::move'd P
+  /// would be deep-copied, briefly doubling the memory of a million-state chain), so P is
+  /// swapped.
+  MarkovChain(MarkovChain&& other) noexcept
+      : states(std::move(other.states)), density(std::move(other.density)), summary(other.summary) {
+    P.swap(other.P);
+  }
+  MarkovChain& operator=(MarkovChain&& other) noexcept {
+    states = std::move(other.states);
+    density = std::move(other.density);
+    P.swap(other.P);
+    summary = other.summary;
+    return *this;
+  }
 };
 
 /// Builds the chain: validates (options, validate_states, dynamics.state_dim() == d, world

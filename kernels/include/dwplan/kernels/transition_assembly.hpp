@@ -13,11 +13,12 @@
 // q_min)/2)/Ψ(x_m): the Gaussian's normalization and the shift by the row's smallest q cancel in
 // the row normalization and keep the weights from underflowing for any r.
 //
-// Determinism: rows are processed in fixed chunks, each in ascending column order, so the
-// arrays of P are bit-identical for any thread count.
-// Memory: each chunk writes (column, value) into its own buffer; the buffers are copied into the
-// final compressed arrays and freed one by one, so no per-row containers exist and the peak is
-// about the final P plus the chunk buffers.
+// Determinism and memory: rows are cut into fixed chunks; a oneTBB ordered pipeline computes
+// chunks in parallel (each row in ascending column order) into a few reusable token buffers
+// and appends them to P's arrays strictly in chunk order. So the arrays of P are bit-identical
+// for any thread count, no per-row containers exist, and the peak is P plus 2·threads chunk
+// buffers. P's arrays are sized from the candidate counts of a sample of rows (+5 %) and grow
+// if that falls short; the untouched tail of the allocation is never resident.
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
