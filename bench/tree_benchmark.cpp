@@ -23,12 +23,11 @@ const FractalChain& fractal_chain(int depth) {
   if (!slot) {
     dwplan::FractalOptions fo;
     fo.depth = depth;
-    auto fc = std::make_unique<FractalChain>();
-    fc->world = dwplan::make_fractal_world(fo);
+    dwplan::FractalWorld world = dwplan::make_fractal_world(fo);
     const dwplan::SingleIntegrator dynamics(2, 1.0);  // paper Section VI-A: σ = 1, h = 0.01
-    fc->chain = dwplan::build_markov_chain(fc->world.states, dynamics, &fc->world.world,
-                                           dwplan::ChainOptions{});
-    slot = std::move(fc);
+    dwplan::MarkovChain chain =
+        dwplan::build_markov_chain(world.states, dynamics, &world.world, dwplan::ChainOptions{});
+    slot = std::make_unique<FractalChain>(FractalChain{std::move(world), std::move(chain)});
   }
   return *slot;
 }
