@@ -87,6 +87,15 @@ ChainSource load_chain_source(const ChainSourceOptions& o, int threads) {
     source.chain.summary.nnz = source.chain.P.nonZeros();
     read_labels((dir / "labels.csv").string(), source.chain.P.rows(), source.room, source.group);
     source.dynamics = make_dynamics(o, static_cast<int>(source.chain.states.cols()));
+    // A saved fractal chain: regenerate its world (cheap) so that tasks can use its goal, after
+    // checking that the saved states are exactly the ones these fractal options generate.
+    if (o.world.world == "fractal" && o.world.points.empty()) {
+      WorldSource world = load_world_source(o.world);
+      if (world.states.rows() == source.chain.states.rows() &&
+          world.states == source.chain.states) {
+        source.world = std::move(world);
+      }
+    }
     return source;
   }
   source.world = load_world_source(o.world);

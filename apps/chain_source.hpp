@@ -28,7 +28,9 @@ struct ChainSourceOptions {
 void add_chain_source_options(CLI::App& command, ChainSourceOptions& options, bool allow_saved);
 
 struct ChainSource {
-  WorldSource world;  ///< world and labels (empty world when read from --chain without one)
+  /// World and labels. Read from --chain: the fractal world is regenerated when the saved states
+  /// are exactly those of the --world fractal options given (default depth and seed), else empty.
+  WorldSource world;
   MarkovChain chain;
   std::unique_ptr<Dynamics> dynamics;
   std::vector<int> room, group;  ///< per-state labels when known (fractal), else empty

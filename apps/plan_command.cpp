@@ -68,16 +68,27 @@ void run_plan(PlanCommandOptions o) {
   }
   const Task task = make_task(o, source);
 
-  // The exact baseline: shift-invert with a sparse LU, residual ≤ 1e-12.
-  const QPOperator qp(P, task.weights(), o.common.threads);
+  // The exact baseline: shift-invert with a sparse LU at residual ≤ 1e-12. If it does not
+  // deliver a converged Perron vector (clustered top eigenvalues can stall it), fall back to the
+  // dense solver (small chains) and then to Arnoldi, and say which one produced the reference.
+  const Eigen::VectorXd q_weights = task.weights();  // QPOperator keeps a reference
+  const QPOperator qp(P, q_weights, o.common.threads);
   EigenOptions exact_options;
   exact_options.tolerance = 1e-12;
-  const EigenResult exact = shift_invert(qp, exact_options);
-  if (exact.z.size() == 0)
-    throw std::runtime_error("the shift-invert reference solve failed: " + exact.message);
+  std::vector<PerronSolver> candidates = {PerronSolver::shift_invert};
+  if (P.rows() <= 3000) candidates.push_back(PerronSolver::dense);
+  candidates.push_back(PerronSolver::arnoldi_spectra);
+  EigenResult exact;
+  PerronSolver exact_solver = candidates.front();
+  for (PerronSolver solver : candidates) {
+    exact = solve_perron(solver, qp, exact_options);
+    exact_solver = solver;
+    if (exact.ok()) break;
+    std::cerr << "dwplan plan: warning: reference solver " << to_string(solver) << ": "
+              << to_string(exact.status) << ": " << exact.message << "\n";
+  }
   if (!exact.ok())
-    std::cerr << "dwplan plan: warning: reference solve " << to_string(exact.status) << ": "
-              << exact.message << "\n";
+    throw std::runtime_error("no full-resolution solver converged for the reference solution");
 
   o.planner.threads = o.common.threads;
   o.planner.solver = o.level_solver == "arnoldi" ? LevelSolver::arnoldi : LevelSolver::power;
@@ -123,7 +134,7 @@ void run_plan(PlanCommandOptions o) {
                             {"h", task.h},
                             {"states", P.rows()},
                             {"exact",
-                             {{"solver", "shift_invert"},
+                             {{"solver", to_string(exact_solver)},
                               {"status", to_string(exact.status)},
                               {"lambda", exact.lambda},
                               {"average_cost", average_cost(exact.lambda, task.h)},
@@ -146,8 +157,8 @@ void run_plan(PlanCommandOptions o) {
 
   if (!o.common.quiet) {
     std::cout << "plan: " << P.rows() << " states, exact lambda " << std::setprecision(12)
-              << exact.lambda << " (shift-invert, residual " << std::setprecision(3)
-              << exact.residual << ", " << exact.seconds << " s), v range "
+              << exact.lambda << " (" << to_string(exact_solver) << ", residual "
+              << std::setprecision(3) << exact.residual << ", " << exact.seconds << " s), v range "
               << v.maxCoeff() - v.minCoeff() << "\n";
     std::cout << " level    dim   rms v err   max v err   lambda err     mean KL  nonpos"
                  "  method  warm it  cold it\n";

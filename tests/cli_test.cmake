@@ -59,4 +59,46 @@ expect_contains("${err}" "-1" "negative h")
 file(WRITE ${WORK}/points.csv "0.5,0.5\n0.6,zero\n")
 run_dwplan(2 out err chain --world fractal --depth 1 --points ${WORK}/points.csv --out ${WORK}/bad3)
 expect_contains("${err}" "points.csv:2" "bad points file")
+# Tree and plan from the saved chain (the fractal world is regenerated for its goal).
+run_dwplan(0 out err tree --chain ${WORK}/small --depth 1 --samples-per-room 60 --out ${WORK}/tree)
+file(READ ${WORK}/tree/summary.json tree_summary)
+string(JSON tree_levels LENGTH "${tree_summary}" levels)
+if(tree_levels LESS 2)
+  message(FATAL_ERROR "tree summary has ${tree_levels} levels")
+endif()
+string(JSON room_in_span GET "${tree_summary}" levels 0 rooms in_span)
+run_dwplan(0 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60
+           --tree ${WORK}/tree/tree.dwt --out ${WORK}/plan)
+foreach(f z.csv v.csv q.csv v_hat_0.csv summary.json)
+  if(NOT EXISTS ${WORK}/plan/${f})
+    message(FATAL_ERROR "dwplan plan did not write ${f}")
+  endif()
+endforeach()
+file(READ ${WORK}/plan/summary.json plan_summary)
+string(JSON exact_status GET "${plan_summary}" exact status)
+if(NOT exact_status STREQUAL "converged")
+  message(FATAL_ERROR "plan: exact solve status ${exact_status}")
+endif()
+# Level 0 of the planner is the full-resolution problem: its v error must be tiny.
+string(JSON rms0 GET "${plan_summary}" levels 0 rms_v_error)
+if(rms0 GREATER 1e-6)
+  message(FATAL_ERROR "plan: level-0 RMS v error ${rms0} should be ~0")
+endif()
+
+# A tree of another chain is refused, naming the fingerprints.
+run_dwplan(0 out err chain --world fractal --depth 1 --samples-per-room 60 --seed 2
+           --out ${WORK}/other)
+run_dwplan(2 out err plan --chain ${WORK}/other --depth 1 --samples-per-room 60 --seed 2
+           --tree ${WORK}/tree/tree.dwt --out ${WORK}/bad4)
+expect_contains("${err}" "fingerprint" "tree of another chain")
+
+# Task files: errors name the file and the key.
+file(WRITE ${WORK}/task.json "{\"regions\": [{\"type\": \"disk\", \"center\": [1.5], \"radius\": 0.3, \"cost\": 0}], \"default_cost\": 1}")
+run_dwplan(2 out err plan --chain ${WORK}/small --tree ${WORK}/tree/tree.dwt --task ${WORK}/task.json
+           --out ${WORK}/bad5)
+expect_contains("${err}" "regions[0].center" "bad task file")
+file(WRITE ${WORK}/task2.json "{\"q\": [1, 2, 3]}")
+run_dwplan(2 out err plan --chain ${WORK}/small --tree ${WORK}/tree/tree.dwt --task ${WORK}/task2.json
+           --out ${WORK}/bad6)
+expect_contains("${err}" "300 values" "q of the wrong length")
 message(STATUS "cli tests passed")
