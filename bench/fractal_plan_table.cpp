@@ -52,15 +52,17 @@ int main(int argc, char** argv) {
                 static_cast<long long>(plan.total_cold_matvecs));
     const auto table =
         plan_accuracy(f->tree, f->chain.P, plan, ref.lambda, ref.z, po.z_floor, threads);
-    std::printf("%5s %7s %7s %10s %10s %10s %10s %6s %6s %8s %8s %9s %9s\n", "level", "|X_j|",
+    std::printf("%5s %7s %7s %10s %10s %10s %10s %6s %6s %8s %8s %9s %9s %8s\n", "level", "|X_j|",
                 "method", "rms_v", "max_v", "lam_err", "mean_KL", "nonpos", "floor", "warm_it",
-                "cold_it", "warm_s", "cold_s");
+                "cold_it", "warm_s", "cold_s", "comp_s");
     for (const LevelAccuracy& r : table)
-      std::printf("%5d %7lld %7s %10.3e %10.3e %10.3e %10.3e %6lld %6lld %8lld %8lld %9.4f %9.4f\n",
-                  r.level, static_cast<long long>(r.dim), r.method.c_str(), r.rms_v, r.max_v,
-                  r.lambda_error, r.mean_kl, static_cast<long long>(r.nonpositive),
-                  static_cast<long long>(r.floored), static_cast<long long>(r.iterations),
-                  static_cast<long long>(r.cold_iterations), r.seconds, r.cold_seconds);
+      std::printf(
+          "%5d %7lld %7s %10.3e %10.3e %10.3e %10.3e %6lld %6lld %8lld %8lld %9.4f %9.4f %8.4f\n",
+          r.level, static_cast<long long>(r.dim), r.method.c_str(), r.rms_v, r.max_v,
+          r.lambda_error, r.mean_kl, static_cast<long long>(r.nonpositive),
+          static_cast<long long>(r.floored), static_cast<long long>(r.iterations),
+          static_cast<long long>(r.cold_iterations), r.seconds, r.cold_seconds,
+          plan.at(r.level).compress_seconds);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fractal_plan_table: %s\n", e.what());
     return 1;

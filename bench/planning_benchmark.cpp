@@ -7,7 +7,8 @@
 //   Q, coarse-to-fine solves to residual 1e-8, unpacking ẑ_l) — everything that depends on q.
 // Counters: rms_v, max_v (all states, best offset removed), rms_v_frac = rms_v / (max v − min v),
 //   lambda_err = |λ̂−λ|/λ against shift-invert at 1e-12, iterations, matvecs, bases = |X_l|,
-//   cold_matvecs (planner with cold starts at every level), nonpositive, ok (1 = converged).
+//   cold_matvecs (planner with cold starts at every level, only with DWPLAN_BENCH_COLD=1),
+//   nonpositive, ok (1 = converged).
 #include <benchmark/benchmark.h>
 
 #include <cstdlib>
@@ -31,6 +32,8 @@ std::map<int, std::unique_ptr<bench::FractalPlanning>>& fixtures() {
 }
 
 constexpr double kTolerance = 1e-8;
+// Note: benchmark::DoNotOptimize(some_double) (the "+m,r" asm constraint of libbenchmark 1.7 with
+// GCC 12) was seen to zero the double in this program; we pass pointers instead.
 
 void set_accuracy(benchmark::State& state, const bench::FractalPlanning& f, double lambda,
                   const Eigen::VectorXd& v_hat) {
@@ -61,7 +64,7 @@ void BM_FullResolution(benchmark::State& state, int depth, PerronSolver solver) 
   for (auto _ : state) {
     res = solver == PerronSolver::lanczos ? lanczos_reversible(A, r, eo)
                                           : solve_perron(solver, A, eo);
-    benchmark::DoNotOptimize(res.lambda);
+    benchmark::DoNotOptimize(res.z.data());  // not the double: see below
   }
   state.counters["ok"] = res.ok() ? 1 : 0;
   state.counters["iterations"] = static_cast<double>(res.iterations);
@@ -82,7 +85,7 @@ void BM_Planner(benchmark::State& state, int depth, int level) {
   PlanResult plan;
   for (auto _ : state) {
     plan = plan_multiscale(f.tree, f.chain.P, f.task, po);
-    benchmark::DoNotOptimize(plan.lambda);
+    benchmark::DoNotOptimize(plan.z.data());
   }
   std::int64_t iterations = 0;
   for (const PlannerLevel& lv : plan.levels) iterations += lv.iterations;
@@ -94,10 +97,12 @@ void BM_Planner(benchmark::State& state, int depth, int level) {
   state.counters["compress_s"] = plan.compress_seconds;
   state.counters["solve_s"] = plan.solve_seconds;
   set_accuracy(state, f, plan.lambda, plan.v);
-  // Cold-start comparison (one extra run, outside the timing).
-  po.cold_start_reference = true;
-  const PlanResult cold = plan_multiscale(f.tree, f.chain.P, f.task, po);
-  state.counters["cold_matvecs"] = static_cast<double>(cold.total_cold_matvecs);
+  // Cold-start comparison (one extra run, outside the timing; DWPLAN_BENCH_COLD=1 — slow).
+  if (const char* c = std::getenv("DWPLAN_BENCH_COLD"); c && std::string(c) == "1") {
+    po.cold_start_reference = true;
+    const PlanResult cold = plan_multiscale(f.tree, f.chain.P, f.task, po);
+    state.counters["cold_matvecs"] = static_cast<double>(cold.total_cold_matvecs);
+  }
   if (plan.status != EigenStatus::converged) state.SetLabel(plan.message);
 }
 
@@ -120,9 +125,10 @@ int main(int argc, char** argv) {
   while (std::getline(depths, item, ',')) {
     const int depth = std::stoi(item);
     auto f = bench::make_fractal_planning(depth);
-    std::fprintf(stderr, "depth %d: %lld states, tree %.2f s, %d levels, reference %s\n", depth,
-                 static_cast<long long>(f->chain.P.rows()), f->tree_seconds, f->tree.levels(),
-                 to_string(f->reference.status));
+    std::fprintf(stderr,
+                 "depth %d: %lld states, tree %.2f s, %d levels, reference %s lambda %.15g\n",
+                 depth, static_cast<long long>(f->chain.P.rows()), f->tree_seconds,
+                 f->tree.levels(), to_string(f->reference.status), f->reference.lambda);
     const int J = f->tree.levels();
     fixtures()[depth] = std::move(f);
     const std::string d = std::to_string(depth);

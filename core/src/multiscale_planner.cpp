@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <sstream>
 
 #include "dwplan/error.hpp"
@@ -114,11 +115,19 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
   // products and row-major for the parallel mat-vec.
   const auto t_compress = std::chrono::steady_clock::now();
   const Eigen::VectorXd weights = task.weights();
+  // Levels whose M_j is denser than kDenseFraction are kept (and multiplied) as dense matrices:
+  // sparse × sparse products with nearly dense results are far slower than dense products.
+  // Either way each entry is the same fixed sequence of operations (thread-independent).
+  constexpr double kDenseFraction = 0.1;
   std::vector<TransitionMatrix> M(J - l + 1);
+  std::vector<Eigen::MatrixXd> Md(J - l + 1);
+  std::vector<char> is_dense(J - l + 1, 0);
   {
     auto t0 = std::chrono::steady_clock::now();
     const TransitionMatrix qp = qp_matrix(P, weights);
     SparseMatrixD current;
+    Eigen::MatrixXd current_dense;
+    bool dense_now = false;
     if (l == 0) {
       M[0] = qp;
       current = qp;
@@ -128,14 +137,35 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
       current = SparseMatrixD(phi.transpose()) * qp_phi;
       M[0] = current;
     }
+    auto maybe_densify = [&](int k) {
+      const double dim = static_cast<double>(current.rows());
+      if (!dense_now && static_cast<double>(current.nonZeros()) > kDenseFraction * dim * dim) {
+        dense_now = true;
+        current_dense = Eigen::MatrixXd(current);
+        current.resize(0, 0);
+        M[k].resize(0, 0);
+      }
+      if (dense_now) {
+        Md[k] = current_dense;
+        is_dense[k] = 1;
+      }
+    };
+    maybe_densify(0);
     result.levels[0].compress_seconds = seconds_since(t0);
     for (int j = l; j < J; ++j) {
       t0 = std::chrono::steady_clock::now();
       const SparseMatrixD& B = tree.basis_change(j);
-      const SparseMatrixD MB = current * B;
-      current = SparseMatrixD(B.transpose()) * MB;
-      M[j + 1 - l] = current;
-      result.levels[j + 1 - l].compress_seconds = seconds_since(t0);
+      const int k = j + 1 - l;
+      if (dense_now) {
+        const Eigen::MatrixXd MB = current_dense * B;
+        current_dense = SparseMatrixD(B.transpose()) * MB;
+      } else {
+        const SparseMatrixD MB = current * B;
+        current = SparseMatrixD(B.transpose()) * MB;
+        M[k] = current;
+      }
+      maybe_densify(k);
+      result.levels[k].compress_seconds = seconds_since(t0);
     }
   }
   result.compress_seconds = seconds_since(t_compress);
@@ -145,10 +175,12 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
   Eigen::VectorXd w_next;  // w_{j+1}
   for (int j = J; j >= l; --j) {
     PlannerLevel& out = result.levels[j - l];
+    const bool stored_dense = is_dense[j - l] != 0;
     const TransitionMatrix& Mj = M[j - l];
+    const Eigen::MatrixXd& Mjd = Md[j - l];
     out.level = j;
-    out.dim = Mj.rows();
-    out.nnz = Mj.nonZeros();
+    out.dim = stored_dense ? Mjd.rows() : Mj.rows();
+    out.nnz = stored_dense ? Mjd.size() : Mj.nonZeros();
     DWPLAN_DEMAND(out.dim == tree.dim(j),
                   "M_" << j << " has " << out.dim << " rows, tree dim " << tree.dim(j));
     Eigen::VectorXd start =
@@ -163,9 +195,14 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
                        (options.solver == LevelSolver::arnoldi && out.dim < 3);
     if (dense) {
       out.method = "dense";
-      solved = dense_eigen(Eigen::MatrixXd(Mj), eo);
+      solved = dense_eigen(stored_dense ? Mjd : Eigen::MatrixXd(Mj), eo);
     } else {
-      SparseOperator op(Mj, options.threads);
+      std::unique_ptr<LinearOperator> op_holder;
+      if (stored_dense)
+        op_holder = std::make_unique<DenseOperator>(Mjd);
+      else
+        op_holder = std::make_unique<SparseOperator>(Mj, options.threads);
+      const LinearOperator& op = *op_holder;
       out.method = to_string(options.solver);
       auto run = [&](const Eigen::VectorXd& s) {
         EigenOptions o = eo;

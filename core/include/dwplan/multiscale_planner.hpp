@@ -60,7 +60,7 @@ struct PlannerOptions {
 struct PlannerLevel {
   int level = 0;
   std::int64_t dim = 0;  ///< |X_j|, the number of bases
-  std::int64_t nnz = 0;  ///< nonzeros of M_j
+  std::int64_t nnz = 0;  ///< nonzeros of M_j (dim² when M_j is stored densely, > 10% full)
   std::string method;    ///< "dense", "power" or "arnoldi"
   EigenStatus status = EigenStatus::not_converged;
   std::string message;
