@@ -84,7 +84,7 @@ dwplan_add_component(dwplan_planning
   SOURCES core/src/task.cpp core/src/linear_operator.cpp core/src/perron_common.cpp
           core/src/power_iteration.cpp core/src/arnoldi_solvers.cpp core/src/lanczos_solver.cpp
           core/src/shift_invert_solver.cpp core/src/planning_metrics.cpp
-          core/src/multiscale_planner.cpp
+          core/src/multiscale_planner.cpp core/src/desirability_policy.cpp
   DEPENDS dwplan_chain dwplan_tree Eigen3::Eigen TBB::tbb Spectra::Spectra SuiteSparse::UMFPACK
           PkgConfig::ARPACK)
 

@@ -29,6 +29,7 @@ struct PlanCommandOptions {
   std::string task_file;
   PlannerOptions planner;
   std::string level_solver = "power";
+  std::string nonpositive_policy = "bellman_completion";
   std::vector<int> write_levels;  ///< empty = every solved level
 };
 
@@ -93,9 +94,10 @@ void run_plan(PlanCommandOptions o) {
   o.planner.threads = o.common.threads;
   o.planner.solver = o.level_solver == "arnoldi" ? LevelSolver::arnoldi : LevelSolver::power;
   o.planner.cold_start_reference = true;
+  o.planner.nonpositive_policy = parse_nonpositive_policy(o.nonpositive_policy.c_str());
   const PlanResult plan = plan_multiscale(tree, P, task, o.planner);
   const std::vector<LevelAccuracy> table =
-      plan_accuracy(tree, P, plan, exact.lambda, exact.z, o.planner.z_floor, o.common.threads);
+      plan_accuracy(tree, P, task, plan, exact.lambda, exact.z, o.planner);
 
   const OutputDirectory out(o.common.out);
   write_column(out, "z.csv", "z", exact.z);
@@ -109,7 +111,8 @@ void run_plan(PlanCommandOptions o) {
                    "--write-levels: level " << j << " was not solved (levels " << plan.level
                                             << " … " << plan.coarsest << ")");
     const FlooredDesirability fz =
-        floor_desirability(unpack_to_states(tree, j, plan.at(j).w), o.planner.z_floor);
+        apply_nonpositive_policy(o.planner.nonpositive_policy, P, q_weights, plan.at(j).lambda,
+                                 unpack_to_states(tree, j, plan.at(j).w), o.planner.z_floor);
     write_column(out, "v_hat_" + std::to_string(j) + ".csv", "v_hat", fz.v);
   }
 
@@ -123,6 +126,7 @@ void run_plan(PlanCommandOptions o) {
                     {"mean_kl", a.mean_kl},
                     {"nonpositive", a.nonpositive},
                     {"floored", a.floored},
+                    {"completed", a.completed},
                     {"method", a.method},
                     {"iterations", a.iterations},
                     {"cold_iterations", a.cold_iterations},
@@ -147,6 +151,7 @@ void run_plan(PlanCommandOptions o) {
                               {"status", to_string(plan.status)},
                               {"message", plan.message},
                               {"lambda", plan.lambda},
+                              {"nonpositive_policy", to_string(o.planner.nonpositive_policy)},
                               {"seconds", plan.seconds},
                               {"total_matvecs", plan.total_matvecs},
                               {"total_cold_matvecs", plan.total_cold_matvecs}}},
@@ -199,6 +204,12 @@ void add_plan_command(CLI::App& app) {
       ->check(CLI::IsMember({"power", "arnoldi"}))
       ->capture_default_str();
   command->add_option("--tolerance", options->planner.tolerance, "Residual tolerance per level")
+      ->capture_default_str();
+  command
+      ->add_option("--nonpositive-policy", options->nonpositive_policy,
+                   "Entries of z_hat below the floor: bellman_completion (re-solved from the "
+                   "Bellman equation) or constant_floor")
+      ->check(CLI::IsMember({"bellman_completion", "constant_floor"}))
       ->capture_default_str();
   command->add_option("--write-levels", options->write_levels,
                       "Levels whose v_hat is written (default: all solved)");

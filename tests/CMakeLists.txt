@@ -25,11 +25,20 @@ dwplan_add_test(io_tests
 
 dwplan_add_test(planning_tests
   SOURCES perron_solvers_test.cpp planning_metrics_test.cpp multiscale_planner_test.cpp
+          desirability_policy_test.cpp
   LIBS dwplan_planning)
 
 dwplan_add_test(tree_tests
   SOURCES tree_test.cpp
   LIBS dwplan_tree)
+
+# Accuracy regression checks against datasets/regression/*.json (issue 4).
+dwplan_add_test(regression_tests
+  SOURCES regression_test.cpp
+  LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world dwplan_io)
+if(DWPLAN_SANITIZE)
+  target_compile_definitions(regression_tests PRIVATE DWPLAN_SANITIZED_BUILD)
+endif()
 
 # The command-line tool, run as a user would (exit codes, messages, output files).
 add_test(NAME cli_tests

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <memory>
 #include <sstream>
 
@@ -55,26 +56,6 @@ void PlannerOptions::validate(const DiffusionWaveletTree& tree) const {
   DWPLAN_REQUIRE(z_floor > 0 && z_floor < 1,
                  "PlannerOptions.z_floor = " << z_floor << " must be in (0, 1)");
   DWPLAN_REQUIRE(threads >= 0, "PlannerOptions.threads = " << threads << " must be >= 0");
-}
-
-FlooredDesirability floor_desirability(const Eigen::VectorXd& z_raw, double z_floor) {
-  DWPLAN_REQUIRE(z_floor > 0 && z_floor < 1, "z_floor = " << z_floor << " must be in (0, 1)");
-  DWPLAN_REQUIRE(z_raw.size() > 0 && z_raw.allFinite(), "desirability is empty or not finite");
-  FlooredDesirability out;
-  out.z = z_raw.sum() < 0 ? Eigen::VectorXd(-z_raw) : z_raw;
-  const double zmax = out.z.maxCoeff();
-  DWPLAN_REQUIRE(zmax > 0, "desirability has no positive entry");
-  out.z /= zmax;
-  out.v.resize(out.z.size());
-  for (Eigen::Index n = 0; n < out.z.size(); ++n) {
-    if (out.z[n] <= 0) ++out.nonpositive;
-    if (out.z[n] < z_floor) {
-      out.z[n] = z_floor;
-      ++out.floored;
-    }
-    out.v[n] = -std::log(out.z[n]);
-  }
-  return out;
 }
 
 Eigen::VectorXd unpack_to_states(const DiffusionWaveletTree& tree, int j,
@@ -267,20 +248,25 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
     result.message += result.message.empty() ? "" : "; ";
     result.message += "unpacked desirability unusable, replaced by 1";
   }
-  FlooredDesirability fd = floor_desirability(z_raw, options.z_floor);
+  const Eigen::VectorXd q_weights = task.weights();
+  FlooredDesirability fd =
+      apply_nonpositive_policy(options.nonpositive_policy, P, q_weights,
+                               result.lambda > 0 ? result.lambda : 1.0, z_raw, options.z_floor);
   result.z = std::move(fd.z);
   result.v = std::move(fd.v);
   result.nonpositive = fd.nonpositive;
   result.floored = fd.floored;
+  result.completed = fd.completed;
   result.unpack_seconds = seconds_since(t_unpack);
   result.seconds = seconds_since(t_start);
   return result;
 }
 
-std::vector<LevelAccuracy> plan_accuracy(const DiffusionWaveletTree& tree,
-                                         const TransitionMatrix& P, const PlanResult& plan,
-                                         double lambda, const Eigen::VectorXd& z, double z_floor,
-                                         int threads) {
+namespace {
+
+std::vector<LevelAccuracy> accuracy_table(
+    const TransitionMatrix& P, const PlanResult& plan, double lambda, const Eigen::VectorXd& z,
+    int threads, const std::function<FlooredDesirability(const PlannerLevel&)>& policy) {
   DWPLAN_REQUIRE(z.size() == P.rows(), "plan_accuracy: reference z has "
                                            << z.size() << " values for " << P.rows() << " states");
   DWPLAN_REQUIRE(z.allFinite() && z.minCoeff() > 0, "plan_accuracy: reference z must be > 0");
@@ -295,10 +281,10 @@ std::vector<LevelAccuracy> plan_accuracy(const DiffusionWaveletTree& tree,
     row.cold_iterations = lv.cold_iterations;
     row.seconds = lv.seconds;
     row.cold_seconds = lv.cold_seconds;
-    const FlooredDesirability fd =
-        floor_desirability(unpack_to_states(tree, lv.level, lv.w), z_floor);
+    const FlooredDesirability fd = policy(lv);
     row.nonpositive = fd.nonpositive;
     row.floored = fd.floored;
+    row.completed = fd.completed;
     const AccuracyReport rep = accuracy_report(P, lambda, v, lv.lambda, fd.v, threads);
     row.rms_v = rep.value.rms;
     row.max_v = rep.value.max;
@@ -309,6 +295,29 @@ std::vector<LevelAccuracy> plan_accuracy(const DiffusionWaveletTree& tree,
   std::sort(table.begin(), table.end(),
             [](const LevelAccuracy& a, const LevelAccuracy& b) { return a.level < b.level; });
   return table;
+}
+
+}  // namespace
+
+std::vector<LevelAccuracy> plan_accuracy(const DiffusionWaveletTree& tree,
+                                         const TransitionMatrix& P, const Task& task,
+                                         const PlanResult& plan, double lambda,
+                                         const Eigen::VectorXd& z, const PlannerOptions& options) {
+  const Eigen::VectorXd q_weights = task.weights();
+  return accuracy_table(P, plan, lambda, z, options.threads, [&](const PlannerLevel& lv) {
+    return apply_nonpositive_policy(options.nonpositive_policy, P, q_weights,
+                                    lv.lambda > 0 ? lv.lambda : 1.0,
+                                    unpack_to_states(tree, lv.level, lv.w), options.z_floor);
+  });
+}
+
+std::vector<LevelAccuracy> plan_accuracy(const DiffusionWaveletTree& tree,
+                                         const TransitionMatrix& P, const PlanResult& plan,
+                                         double lambda, const Eigen::VectorXd& z, double z_floor,
+                                         int threads) {
+  return accuracy_table(P, plan, lambda, z, threads, [&](const PlannerLevel& lv) {
+    return floor_desirability(unpack_to_states(tree, lv.level, lv.w), z_floor);
+  });
 }
 
 }  // namespace dwplan

@@ -15,11 +15,10 @@
 // thousands of steps); larger ones by power iteration (the paper's choice) or Spectra Arnoldi,
 // from the warm start.
 //
-// Nonpositive ẑ policy: ẑ_l is a projection and can have entries ≤ 0 (or tiny positive ones
-// from cancellation). After fixing the sign so that Σ ẑ > 0 and scaling to max ẑ = 1, every
-// entry below z_floor (relative to max ẑ) is raised to z_floor; `nonpositive` counts the entries
-// that were ≤ 0, `floored` all raised entries. Hence v̂ = −log ẑ ∈ [0, −log z_floor]: never
-// NaN or Inf.
+// Nonpositive ẑ policy: ẑ_l is a projection and can have entries ≤ 0; see
+// dwplan/desirability_policy.hpp. The default (NonpositivePolicy::bellman_completion) re-solves
+// the entries below z_floor from the linear Bellman equation with the others fixed; the
+// alternative raises them to z_floor. Either way v̂ = −log ẑ is finite: never NaN or Inf.
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
@@ -27,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "dwplan/desirability_policy.hpp"
 #include "dwplan/diffusion_wavelet_tree.hpp"
 #include "dwplan/markov_chain.hpp"
 #include "dwplan/perron_solvers.hpp"
@@ -51,7 +51,9 @@ struct PlannerOptions {
   /// cold iteration counts and times beside the warm ones. Doubles the solve cost.
   bool cold_start_reference = false;
   double z_floor = 1e-12;  ///< floor of ẑ relative to max ẑ, in (0, 1)
-  int threads = 0;         ///< mat-vec threads; 0 = all cores
+  /// What happens to entries of ẑ_l below z_floor (dwplan/desirability_policy.hpp).
+  NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;
+  int threads = 0;  ///< mat-vec threads; 0 = all cores
   /// Throws InputError naming the field, its value and the bound.
   void validate(const DiffusionWaveletTree& tree) const;
 };
@@ -76,17 +78,6 @@ struct PlannerLevel {
   Eigen::VectorXd w;  ///< w_j (coordinates in Φ_j), oriented like the warm start (Σ Φ_J w_J > 0)
 };
 
-/// A desirability made safe for logs by the policy at the top of this header.
-struct FlooredDesirability {
-  Eigen::VectorXd z;             ///< max z = 1, min z ≥ floor
-  Eigen::VectorXd v;             ///< −log z, finite, ≥ 0
-  std::int64_t nonpositive = 0;  ///< entries that were ≤ 0
-  std::int64_t floored = 0;      ///< entries raised to the floor (includes nonpositive)
-};
-
-/// Applies the policy to a raw ẑ (finite, not all ≤ 0 after the sign fix, else InputError).
-FlooredDesirability floor_desirability(const Eigen::VectorXd& z_raw, double z_floor);
-
 struct PlanResult {
   int level = 0;                                    ///< l
   int coarsest = 0;                                 ///< J
@@ -95,7 +86,7 @@ struct PlanResult {
   double lambda = 0;                                ///< λ̂_l
   Eigen::VectorXd z;  ///< ẑ_l = Φ_l w_l after the floor policy (max 1)
   Eigen::VectorXd v;  ///< v̂_l = −log ẑ_l
-  std::int64_t nonpositive = 0, floored = 0;
+  std::int64_t nonpositive = 0, floored = 0, completed = 0;
   std::vector<PlannerLevel> levels;  ///< levels l … J in ascending order (levels[j − l])
   double compress_seconds = 0, solve_seconds = 0, unpack_seconds = 0, seconds = 0;
   /// Sums over levels of the warm (and cold, when run) iterative solves.
@@ -113,17 +104,23 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
 Eigen::VectorXd unpack_to_states(const DiffusionWaveletTree& tree, int j, const Eigen::VectorXd& w);
 
 /// Accuracy of every solved level of a plan against a full-resolution reference (λ, z > 0):
-/// per level j, ẑ_j = Φ_j w_j with the floor policy, then the figures of planning_metrics.hpp
-/// over all states. The fractal table of issue 4.
+/// per level j, ẑ_j = Φ_j w_j with the nonpositive policy of `options` (its λ̂_j and the task's
+/// weights for the Bellman completion), then the figures of planning_metrics.hpp over all
+/// states. The fractal table of issue 4.
 struct LevelAccuracy {
   int level = 0;
   std::int64_t dim = 0;
   double rms_v = 0, max_v = 0, lambda_error = 0, mean_kl = 0;
-  std::int64_t nonpositive = 0, floored = 0;
+  std::int64_t nonpositive = 0, floored = 0, completed = 0;
   std::int64_t iterations = 0, cold_iterations = -1;
   double seconds = 0, cold_seconds = -1;
   std::string method;
 };
+std::vector<LevelAccuracy> plan_accuracy(const DiffusionWaveletTree& tree,
+                                         const TransitionMatrix& P, const Task& task,
+                                         const PlanResult& plan, double lambda,
+                                         const Eigen::VectorXd& z, const PlannerOptions& options);
+/// The same with the constant floor policy (no task needed).
 std::vector<LevelAccuracy> plan_accuracy(const DiffusionWaveletTree& tree,
                                          const TransitionMatrix& P, const PlanResult& plan,
                                          double lambda, const Eigen::VectorXd& z, double z_floor,
