@@ -40,6 +40,11 @@ if(DWPLAN_SANITIZE)
   target_compile_definitions(regression_tests PRIVATE DWPLAN_SANITIZED_BUILD)
 endif()
 
+# Figures (Cairo), the fractal command's configuration and progress (apps/, synthetic data).
+dwplan_add_test(figures_tests
+  SOURCES figures_test.cpp
+  LIBS dwplan_apps_figures)
+
 # The command-line tool, run as a user would (exit codes, messages, output files).
 add_test(NAME cli_tests
          COMMAND ${CMAKE_COMMAND} -DDWPLAN=$<TARGET_FILE:dwplan_cli>

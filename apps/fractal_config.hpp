@@ -1,0 +1,82 @@
+#pragma once
+// Parameters of `dwplan fractal` (paper Section VI-A) with the paper's values as defaults.
+//
+// Every parameter is a command-line option and a key of the optional `--config FILE.json` (one
+// JSON object; the key is the option's name without "--" and with '_' for '-', e.g.
+// "samples_per_room" for --samples-per-room). Options given on the command line override the
+// file, which overrides the defaults. Unknown keys, values of the wrong JSON type and
+// out-of-range values are rejected with an InputError naming the file, the key, the value and
+// the bound.
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace dwplan::cli {
+
+struct FractalConfig {
+  // Phase (i): the world, its samples and the Markov chain.
+  int depth = 2;               ///< fractal depth L, 5^L rooms; 1 … 3 (paper: 2)
+  int samples_per_room = 100;  ///< 4 … 2000 (paper: 100, so 2,500 states)
+  std::uint64_t seed = 1;      ///< sampling seed
+  double h = 0.01;             ///< time step, (0, 1] (paper: 0.01)
+  double sigma = 1.0;          ///< noise level σ, (0, 100] (paper: 1)
+  double radius = 3.0;         ///< Gaussian truncation radius (Mahalanobis), [1, 10]
+  // Phase (ii): the diffusion wavelet tree.
+  double eps = 1e-6;                    ///< QR precision ε, [1e-12, 0.5] (paper: 1e-6)
+  std::string engine = "gram-schmidt";  ///< "gram-schmidt" or "spqr"
+  // Phase (iii): global planning.
+  int level = 8;                 ///< output level l of the global plan, 0 … 40 (paper: 8)
+  std::string solver = "power";  ///< level solver: "power" or "arnoldi"
+  double tolerance = 1e-8;       ///< residual per level, (0, 1e-2]
+  int dense_max_size = 400;      ///< levels with |X_j| ≤ this are solved densely, 0 … 3000
+  /// Levels of v̂ drawn beside v (Fig. 3); 1 … 4 levels, each 0 … 40 (paper: 8 and 12).
+  std::vector<int> figure_levels = {8, 12};
+  // Phase (iv): local planning (Algorithm 3).
+  int k_lp = 1024;  ///< occupancy horizon k_LP in steps, 1 … 2^20 (default 1024 = 2^10)
+  // Phase (v): receding-horizon control and the closed loop.
+  int k_rhc = 10;              ///< horizon k_RHC in steps, 1 … 10000 (τ = h k_RHC; default 10)
+  double tau_r = 0.05;         ///< re-planning period τ_r, (0, h k_RHC] (default 0.05)
+  int runs = 100;              ///< closed-loop runs per policy, 1 … 100000 (default 100)
+  std::uint64_t run_seed = 1;  ///< seed of the closed-loop noise
+  // Output.
+  std::string format = "png";  ///< figure format: "png", "svg" or "pdf"
+
+  /// Throws InputError naming the key, its value and the bound (`source` prefixes the message,
+  /// e.g. the config file's name or "option").
+  void validate(const std::string& source = "option") const;
+
+  /// All parameters as a JSON object (the same keys as the config file; apply_json round-trips).
+  nlohmann::json to_json() const;
+
+  /// Sets the keys present in `object` (a JSON object); unknown keys and wrong types throw
+  /// InputError naming `source` and the key. Does not check ranges (validate() does).
+  void apply_json(const nlohmann::json& object, const std::string& source);
+};
+
+/// Reads a config file: a JSON object of FractalConfig keys. Syntax errors name the file, line
+/// and column; the result is validated.
+FractalConfig read_fractal_config(const std::string& path, FractalConfig base = {});
+
+/// The keys a config file may hold, in documentation order.
+std::vector<std::string> fractal_config_keys();
+
+/// Binds every parameter to a command-line option of `command` and adds --config FILE. After
+/// parsing, call resolve() for the final configuration.
+class FractalOptionBinding {
+ public:
+  explicit FractalOptionBinding(CLI::App& command);
+  /// Defaults ← config file (if --config was given) ← options given on the command line; then
+  /// validated. InputError names the key (and file), value and bound.
+  FractalConfig resolve() const;
+
+ private:
+  CLI::App* command_;
+  std::shared_ptr<FractalConfig> cli_;  // values as parsed from the command line
+  std::shared_ptr<std::string> config_path_;
+};
+
+}  // namespace dwplan::cli
