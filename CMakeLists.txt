@@ -94,6 +94,17 @@ dwplan_add_component(dwplan_tree
           kernels/src/sparse_qr.cpp
   DEPENDS dwplan_chain Eigen3::Eigen TBB::tbb SuiteSparse::SPQR)
 
+# Phase (iv): local planning (Algorithm 3): optimal transition, occupancy, wavelet scores,
+# the augmented eigenproblem.
+dwplan_add_component(dwplan_local
+  SOURCES core/src/local_planner.cpp
+  DEPENDS dwplan_planning dwplan_tree)
+
+# Phase (v): passive transition from a continuous state, receding-horizon control, closed loop.
+dwplan_add_component(dwplan_control
+  SOURCES core/src/passive_transition.cpp core/src/receding_horizon.cpp core/src/closed_loop.cpp
+  DEPENDS dwplan_chain dwplan_world Eigen3::Eigen TBB::tbb)
+
 add_library(dwplan INTERFACE)
 add_library(dwplan::dwplan ALIAS dwplan)
 target_link_libraries(dwplan INTERFACE ${DWPLAN_COMPONENTS})

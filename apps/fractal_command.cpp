@@ -8,7 +8,12 @@
 //              table and Fig. 4 cover every level; the global plan is level l of that sweep
 //              (identical to a sweep stopped at l, since each level is solved from the coarser
 //              one only)                                                  (phase iii)
-//   [local planning and the closed loop (phases iv, v) are wired in by their own stages here]
+//   local      local planning (Algorithm 3) with the robot at the centre of the start room
+//              (the furthest-left, uppermost room): |v − v̂| before/after, weighted by the
+//              occupancy d^{π*} and on the rooms on the way to the goal  (phase iv, Fig. 5)
+//   control    closed loop on the SDE with receding-horizon control (Proposition 1) from the
+//              start room to the goal, `runs` seeded runs per policy: full resolution, global
+//              level l, global + local re-planned every k_LP steps        (phase v)
 //   figures    PNG/SVG/PDF figures (fractal_figures.hpp)
 //   summary    DIR/values.csv, then DIR/summary.json last (its presence marks a finished run)
 #include <unistd.h>
@@ -20,20 +25,24 @@
 #include <iostream>
 #include <memory>
 #include <optional>
+#include <queue>
 #include <sstream>
 #include <stdexcept>
 #include <tuple>
 
 #include "cli_common.hpp"
 #include "dwplan/atomic_output.hpp"
+#include "dwplan/closed_loop.hpp"
 #include "dwplan/diffusion_wavelet_tree.hpp"
 #include "dwplan/dynamics.hpp"
 #include "dwplan/error.hpp"
 #include "dwplan/fractal_world.hpp"
 #include "dwplan/linear_operator.hpp"
+#include "dwplan/local_planner.hpp"
 #include "dwplan/localization.hpp"
 #include "dwplan/markov_chain.hpp"
 #include "dwplan/multiscale_planner.hpp"
+#include "dwplan/passive_transition.hpp"
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/planning_metrics.hpp"
 #include "dwplan/task.hpp"
@@ -70,6 +79,23 @@ struct FractalRun {
   std::vector<LevelAccuracy> table;
   FlooredDesirability global;  // ẑ_l, v̂_l of the global plan at level l
   std::vector<std::string> figures;
+
+  // Phases (iv) and (v).
+  std::unique_ptr<SingleIntegrator> dynamics;
+  ChainOptions chain_options;
+  std::unique_ptr<PassiveTransitionModel> passive;
+  PlanResult plan_l;  // the global plan as a sweep stopped at level l (the local planner's input)
+  std::unique_ptr<LocalPlanner> local;
+  LocalPlanResult local_start;  // Algorithm 3 at the start
+  std::vector<int> path_rooms;  // rooms from the start room to the goal room
+  nlohmann::json local_report = nlohmann::json::object();
+  Eigen::VectorXd error_before, error_after;  // |v − v̂ − c| before and after local planning
+  struct PolicyRuns {
+    std::string name;
+    ClosedLoopResult result;
+  };
+  std::vector<PolicyRuns> closed_loop;  // CollisionPolicy::stay
+  ClosedLoopResult strict_full;         // full resolution with CollisionPolicy::fail
 };
 
 // Runs one stage under the progress line and records its wall time.
@@ -92,13 +118,13 @@ void build_world(FractalRun& run) {
 }
 
 void build_chain(FractalRun& run) {
-  ChainOptions o;
+  ChainOptions& o = run.chain_options;
   o.h = run.config.h;
   o.mahalanobis_radius = run.config.radius;
   o.threads = run.common.threads;
   o.kde.threads = run.common.threads;
-  const SingleIntegrator dynamics(2, run.config.sigma);
-  run.chain = build_markov_chain(run.world().states, dynamics, &run.world().world, o);
+  run.dynamics = std::make_unique<SingleIntegrator>(2, run.config.sigma);
+  run.chain = build_markov_chain(run.world().states, *run.dynamics, &run.world().world, o);
   // Room labels, figures and values.csv index the chain's states by the world's samples.
   DWPLAN_DEMAND(run.chain.states.rows() == run.world().states.rows(),
                 "the chain has " << run.chain.states.rows() << " states for "
@@ -186,6 +212,168 @@ void plan_global(FractalRun& run) {
   run.global = desirability_at(run, run.config.level);
 }
 
+// Rooms on the door path from the start room to the goal room (the room graph is a tree).
+std::vector<int> rooms_on_the_way(const FractalWorld& w) {
+  std::vector<int> parent(w.room_count(), -2);
+  std::queue<int> frontier;
+  frontier.push(w.start_room);
+  parent[w.start_room] = -1;
+  while (!frontier.empty()) {
+    const int r = frontier.front();
+    frontier.pop();
+    for (int n : w.room_neighbours[r])
+      if (parent[n] == -2) {
+        parent[n] = r;
+        frontier.push(n);
+      }
+  }
+  std::vector<int> path;
+  for (int r = w.goal_room; r >= 0; r = parent[r]) path.push_back(r);
+  std::reverse(path.begin(), path.end());
+  return path;
+}
+
+// |v − v̂ − c| with c the mean offset over all states (v is defined up to a constant).
+Eigen::VectorXd offset_error(const Eigen::VectorXd& v, const Eigen::VectorXd& v_hat) {
+  const Eigen::VectorXd d = v - v_hat;
+  return (d.array() - d.mean()).abs();
+}
+
+// Phase (iv): Algorithm 3 with the robot at the centre of the start room (paper Fig. 5).
+void plan_local(FractalRun& run) {
+  const FractalWorld& w = run.world();
+  run.passive = std::make_unique<PassiveTransitionModel>(run.chain, *run.dynamics, &w.world,
+                                                         run.chain_options);
+  PlannerOptions o = run.planner;
+  o.level = run.config.level;
+  o.cold_start_reference = false;
+  run.plan_l = plan_multiscale(run.tree, run.chain.P, run.task, o);
+  LocalPlanOptions lo;
+  lo.k_lp = run.config.k_lp;
+  lo.tolerance = run.config.tolerance;
+  lo.z_floor = run.planner.z_floor;
+  lo.threads = run.common.threads;
+  run.local = std::make_unique<LocalPlanner>(run.tree, run.chain.P, run.task, run.plan_l, lo);
+  const Eigen::VectorXd x_cur = w.start;
+  run.local_start = run.local->plan((*run.passive)(x_cur), /*full_reference=*/true);
+
+  const Eigen::VectorXd& v_before = run.plan_l.v;
+  const Eigen::VectorXd v_after = value_from_desirability(run.local_start.solution.z);
+  run.error_before = offset_error(run.v, v_before);
+  run.error_after = offset_error(run.v, v_after);
+
+  const Eigen::VectorXd occupancy = run.local_start.occupancy.cwiseMax(0.0);
+  run.path_rooms = rooms_on_the_way(w);
+  Eigen::VectorXd on_the_way = Eigen::VectorXd::Zero(run.chain.states.rows());
+  for (Eigen::Index n = 0; n < on_the_way.size(); ++n)
+    if (std::find(run.path_rooms.begin(), run.path_rooms.end(), w.room[n]) != run.path_rooms.end())
+      on_the_way[n] = 1;
+  const auto errors = [&](const Eigen::VectorXd& weights) {
+    const WeightedValueError b = weighted_value_error(run.v, v_before, weights);
+    const WeightedValueError a = weighted_value_error(run.v, v_after, weights);
+    return nlohmann::json{
+        {"before", b.mean_abs_offset},
+        {"after", a.mean_abs_offset},
+        {"reduction", b.mean_abs_offset > 0 ? 1 - a.mean_abs_offset / b.mean_abs_offset : 0.0}};
+  };
+  const LocalPlanResult& r = run.local_start;
+  run.local_report = {
+      {"x_cur", {x_cur.x(), x_cur.y()}},
+      {"level", r.level},
+      {"k_lp", r.k_lp},
+      {"bases", run.tree.dim(r.level)},
+      {"candidate_wavelets", r.candidate_wavelets},
+      {"wavelets_added", r.solution.wavelets},
+      {"wavelet_share", r.candidate_wavelets > 0 ? static_cast<double>(r.solution.wavelets) /
+                                                       static_cast<double>(r.candidate_wavelets)
+                                                 : 0.0},
+      {"method", r.solution.method},
+      {"status", to_string(r.solution.status)},
+      {"lambda", r.solution.lambda},
+      {"occupancy_l1_difference", r.occupancy_l1_difference},
+      {"occupancy_weighted_error", errors(occupancy)},
+      {"rooms_on_the_way", run.path_rooms},
+      {"on_the_way_error", errors(on_the_way)},
+      {"rms_v_error_before", value_errors(run.v, v_before).rms},
+      {"rms_v_error_after", value_errors(run.v, v_after).rms},
+      {"seconds", r.seconds},
+      {"setup_seconds", run.local->setup_seconds()}};
+}
+
+// Phase (v): the closed loop from the start to the goal disk, per policy.
+void run_closed_loop(FractalRun& run) {
+  const FractalWorld& w = run.world();
+  ClosedLoopOptions o;
+  o.rhc.k_rhc = run.config.k_rhc;
+  o.replan_interval = run.config.tau_r;
+  o.threads = run.common.threads;
+  // A substep that would cross a wall is discarded and counted as a contact (the chain's own
+  // wall model: its transitions across walls are removed). Ending a run at the first contact
+  // makes every run fail with σ = 1 (a step has std 0.1 in rooms 0.9 wide; measured 0/100), so
+  // that variant is reported separately for the full-resolution policy.
+  o.collision = CollisionPolicy::stay;
+  const ClosedLoopSimulator simulator(*run.passive, o);
+  ClosedLoopTask task;
+  task.goal = goal_ball(w.goal_center, w.options.goal_radius);
+  const Eigen::Vector2d goal = w.goal_center;
+  const double goal_radius = w.options.goal_radius, goal_cost = w.options.goal_cost,
+               free_cost = w.options.free_cost;
+  task.q = [goal, goal_radius, goal_cost, free_cost](const Eigen::VectorXd& x) {
+    return (Eigen::Vector2d(x[0], x[1]) - goal).norm() <= goal_radius ? goal_cost : free_cost;
+  };
+  const Eigen::VectorXd x0 = w.start;
+  // Global + local: Algorithm 3 from the current state every k_LP chain steps.
+  const double replans_per_k_lp = run.config.k_lp * run.config.h / simulator.replan_interval();
+  const int every = std::max(1, static_cast<int>(std::lround(replans_per_k_lp)));
+  const LocalPlanner& local = *run.local;
+  const PassiveTransitionModel& passive = *run.passive;
+  const auto replan = [&local, &passive](const Eigen::VectorXd& x) {
+    return local.plan(passive(x)).solution.z;
+  };
+  const std::vector<std::pair<std::string, PolicyFactory>> policies = {
+      {"full resolution", fixed_policy(run.exact.z)},
+      {"global level " + std::to_string(run.config.level), fixed_policy(run.plan_l.z)},
+      {"global + local", periodic_policy(replan, every)}};
+  for (const auto& [name, factory] : policies)
+    run.closed_loop.push_back(
+        {name, simulator.run_many(x0, factory, task, run.config.runs, run.config.run_seed)});
+  ClosedLoopOptions strict = o;
+  strict.collision = CollisionPolicy::fail;
+  strict.record_trajectory = false;
+  const ClosedLoopSimulator strict_simulator(*run.passive, strict);
+  run.strict_full =
+      strict_simulator.run_many(x0, policies[0].second, task, run.config.runs, run.config.run_seed);
+}
+
+nlohmann::json closed_loop_json(const FractalRun& run) {
+  nlohmann::json out = nlohmann::json::object();
+  for (const FractalRun::PolicyRuns& p : run.closed_loop) {
+    const ClosedLoopStats& s = p.result.stats;
+    out[p.name] = {{"runs", s.runs},
+                   {"success_rate", s.success_rate},
+                   {"successes", s.successes},
+                   {"collisions", s.collisions},
+                   {"timeouts", s.timeouts},
+                   {"planning_failures", s.planning_failures},
+                   {"mean_time", s.mean_time},
+                   {"std_time", s.std_time},
+                   {"mean_cost", s.mean_cost},
+                   {"std_cost", s.std_cost},
+                   {"mean_control_cost", s.mean_control_cost},
+                   {"mean_wall_contacts", s.mean_contacts},
+                   {"seconds", p.result.seconds}};
+  }
+  out["collision_policy"] = "stay: a substep crossing a wall is discarded and counted";
+  const ClosedLoopStats& strict = run.strict_full.stats;
+  out["full resolution, collision ends the run"] = {{"runs", strict.runs},
+                                                    {"success_rate", strict.success_rate},
+                                                    {"collisions", strict.collisions}};
+  if (run.closed_loop.size() == 3 && run.closed_loop[0].result.stats.mean_cost > 0)
+    out["cost_ratio_local_vs_full"] =
+        run.closed_loop[2].result.stats.mean_cost / run.closed_loop[0].result.stats.mean_cost;
+  return out;
+}
+
 // The column of Φ_j most concentrated on label `target` (Σ_{label n = target} φ(n)² / ‖φ‖²),
 // skipping `exclude`; sign fixed so that the largest-magnitude entry is positive.
 std::pair<int, double> most_concentrated(const SparseMatrixD& phi, const std::vector<int>& labels,
@@ -266,14 +454,34 @@ void write_figures(FractalRun& run) {
         {a.level, a.dim, a.rms_v, a.method == "dense" ? -1 : a.iterations, a.cold_iterations});
   save(plot_level_accuracy(points), "levels");
 
-  // |v − v̂_l| of the global plan (the "before" panel of Fig. 5), offset removed.
-  const Eigen::VectorXd d = run.v - run.global.v;
-  const Eigen::VectorXd error = (d.array() - d.mean()).abs();
-  save(plot_state_map(view, error,
-                      "|v - v_hat_" + std::to_string(run.config.level) +
-                          "| of the global plan (offset removed)",
-                      "|v - v_hat|"),
-       "value_error");
+  // Fig. 5: |v − v̂_l| before and after local planning, the rooms on the way highlighted.
+  std::vector<plot::Rect> highlight;
+  for (int r : run.path_rooms) {
+    const Box& b = run.world().rooms[r];
+    highlight.push_back({b.lo[0], b.lo[1], b.hi[0], b.hi[1]});
+  }
+  save(plot_error_before_after(view, run.error_before, run.error_after, highlight),
+       "local_planning");
+
+  // Closed-loop trajectories: the first three runs of each policy.
+  std::vector<TrajectoryPath> paths;
+  for (const FractalRun::PolicyRuns& p : run.closed_loop) {
+    const int shown = std::min<int>(3, static_cast<int>(p.result.runs.size()));
+    for (int i = 0; i < shown; ++i) {
+      const ClosedLoopRun& r = p.result.runs[i];
+      TrajectoryPath path;
+      path.policy = p.name;
+      path.reached_goal = r.outcome == ClosedLoopOutcome::goal;
+      path.collided = r.outcome == ClosedLoopOutcome::collision;
+      for (Eigen::Index k = 0; k < r.trajectory.rows(); ++k)
+        path.points.emplace_back(r.trajectory(k, 0), r.trajectory(k, 1));
+      if (path.points.empty()) path.points.emplace_back(run.world().start);
+      paths.push_back(std::move(path));
+    }
+  }
+  save(plot_trajectories(view, paths, run.world().start, run.world().goal_center,
+                         run.world().options.goal_radius),
+       "trajectories");
 }
 
 void write_values_csv(const FractalRun& run) {
@@ -372,7 +580,8 @@ nlohmann::json summary_json(const FractalRun& run) {
         {"total_matvecs", run.plan.total_matvecs},
         {"total_cold_matvecs", run.plan.total_cold_matvecs}}},
       {"levels", rows},
-      {"stages_pending", {"local_planning", "closed_loop"}},
+      {"local_planning", run.local_report},
+      {"closed_loop", closed_loop_json(run)},
       {"figures", run.figures},
       {"seconds", run.timings},
       {"wall_seconds", elapsed_seconds()},
@@ -398,6 +607,21 @@ void print_report(const FractalRun& run) {
               << a.iterations << std::setw(9) << a.cold_iterations
               << (a.level == l ? "   <- global plan level l" : "") << "\n";
   }
+  const nlohmann::json& lp = run.local_report;
+  std::cout << std::setprecision(3) << "  local planning at (" << run.world().start.x() << ", "
+            << run.world().start.y() << "): +" << lp["wavelets_added"].get<std::int64_t>()
+            << " wavelets (" << 100 * lp["wavelet_share"].get<double>()
+            << "% of the candidates); occupancy-weighted |v - v_hat| "
+            << lp["occupancy_weighted_error"]["before"].get<double>() << " -> "
+            << lp["occupancy_weighted_error"]["after"].get<double>() << ", rooms on the way "
+            << lp["on_the_way_error"]["before"].get<double>() << " -> "
+            << lp["on_the_way_error"]["after"].get<double>() << "\n";
+  for (const FractalRun::PolicyRuns& p : run.closed_loop) {
+    const ClosedLoopStats& st = p.result.stats;
+    std::cout << "  closed loop, " << std::setw(16) << std::left << p.name << std::right
+              << ": success " << st.successes << "/" << st.runs << ", mean time " << st.mean_time
+              << " s, mean cost " << st.mean_cost << "\n";
+  }
   std::cout << "  wrote " << run.common.out << "/{";
   for (const std::string& f : run.figures) std::cout << f << ", ";
   std::cout << "values.csv, summary.json} in " << std::setprecision(4) << elapsed_seconds()
@@ -416,6 +640,8 @@ void run_fractal(const CommonOptions& common, const FractalConfig& config) {
                      {"tree", 65},
                      {"reference", 1},
                      {"plan", 20},
+                     {"local", 2},
+                     {"control", 30},
                      {"figures", 4},
                      {"summary", 0.5}},
                     common.quiet);
@@ -429,8 +655,9 @@ void run_fractal(const CommonOptions& common, const FractalConfig& config) {
   stage(run, progress, "reference", "exact solution", [&] { solve_reference(run); });
   stage(run, progress, "plan", "levels " + std::to_string(run.tree.levels()) + " to 0",
         [&] { plan_global(run); });
-  // Phases (iv) and (v) go here: local planning from the start room (Fig. 5: its error maps via
-  // plot_error_before_after) and the closed loop (plot_trajectories, success_rate per policy).
+  stage(run, progress, "local", "Algorithm 3 at the start room", [&] { plan_local(run); });
+  stage(run, progress, "control", std::to_string(config.runs) + " closed-loop runs x 3 policies",
+        [&] { run_closed_loop(run); });
   stage(run, progress, "figures", config.format, [&] { write_figures(run); });
   stage(run, progress, "summary", "", [&] {
     write_values_csv(run);

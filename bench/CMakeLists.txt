@@ -20,3 +20,13 @@ dwplan_add_benchmark(fractal_plan_table SOURCES fractal_plan_table.cpp
   LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world)
 
 dwplan_add_benchmark(tree_benchmark SOURCES tree_benchmark.cpp LIBS dwplan_tree)
+
+# The fractal closed loop (issue 5): 100 seeded receding-horizon runs with the full-resolution z,
+# depths 1 and 2, wall contact = failure / stay; and the cost of one replan.
+dwplan_add_benchmark(closed_loop_benchmark SOURCES closed_loop_benchmark.cpp
+  LIBS dwplan_control dwplan_planning)
+
+# Local planning (Algorithm 3) on the fractal task at level 8: errors before/after, occupancy
+# L1 difference, wavelets added (tree cached in $DWPLAN_LOCAL_TREE, default /tmp/local_tree.dwt).
+dwplan_add_benchmark(local_planning_benchmark SOURCES local_planning_benchmark.cpp
+  LIBS dwplan_local dwplan_planning dwplan_tree dwplan_chain dwplan_world)

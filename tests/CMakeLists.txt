@@ -40,10 +40,19 @@ if(DWPLAN_SANITIZE)
   target_compile_definitions(regression_tests PRIVATE DWPLAN_SANITIZED_BUILD)
 endif()
 
+dwplan_add_test(local_tests
+  SOURCES local_planner_test.cpp
+  LIBS dwplan_local)
+
 # Figures (Cairo), the fractal command's configuration and progress (apps/, synthetic data).
 dwplan_add_test(figures_tests
   SOURCES figures_test.cpp
   LIBS dwplan_apps_figures)
+
+# Passive transition from a continuous state, receding-horizon control, the closed loop (issue 5).
+dwplan_add_test(control_tests
+  SOURCES control_test.cpp closed_loop_test.cpp
+  LIBS dwplan_control dwplan_planning)
 
 # The command-line tool, run as a user would (exit codes, messages, output files).
 add_test(NAME cli_tests
