@@ -498,11 +498,15 @@ AugmentedSolution solve_augmented(const DiffusionWaveletTree& tree, const Transi
     out.message += out.message.empty() ? "" : "; ";
     out.message += "augmented desirability unusable, replaced by the global one";
   }
-  FlooredDesirability fd = floor_desirability(z_raw, options.z_floor);
+  const Eigen::VectorXd q_weights = task.weights();
+  FlooredDesirability fd =
+      apply_nonpositive_policy(options.nonpositive_policy, P, q_weights,
+                               out.lambda > 0 ? out.lambda : 1.0, z_raw, options.z_floor);
   out.z = std::move(fd.z);
   out.v = std::move(fd.v);
   out.nonpositive = fd.nonpositive;
   out.floored = fd.floored;
+  out.completed = fd.completed;
   out.solve_seconds = seconds_since(t_solve);
   return out;
 }

@@ -80,8 +80,11 @@ struct LocalPlanOptions {
   /// Also run the power iteration from the cold start 1 (reported, not used), and, when the
   /// problem is solved densely, also run the warm and cold power iterations for the report.
   bool cold_start_reference = false;
-  double z_floor = 1e-12;  ///< floor of ẑ relative to max ẑ, in (0, 1) (floor_desirability)
-  int threads = 0;         ///< 0 = all cores; results do not depend on it
+  double z_floor = 1e-12;  ///< floor of ẑ relative to max ẑ, in (0, 1)
+  /// Entries of ẑ below z_floor (dwplan/desirability_policy.hpp): by default re-solved from the
+  /// Bellman equation with the others fixed, as the global planner does.
+  NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;
+  int threads = 0;  ///< 0 = all cores; results do not depend on it
   /// Throws InputError naming the field, its value and the bound.
   void validate() const;
   /// k_LP for level l (the default 4 · 2^l when k_lp = 0); InputError unless a positive multiple
@@ -199,7 +202,7 @@ struct AugmentedSolution {
   Eigen::VectorXd w;  ///< coordinates in B, oriented so that w · [w_l; 0] ≥ 0
   Eigen::VectorXd z;  ///< ẑ = B w after the floor policy (max 1)
   Eigen::VectorXd v;  ///< −log ẑ
-  std::int64_t nonpositive = 0, floored = 0;
+  std::int64_t nonpositive = 0, floored = 0, completed = 0;
   double form_seconds = 0, solve_seconds = 0;
 };
 
