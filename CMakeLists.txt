@@ -105,6 +105,12 @@ dwplan_add_component(dwplan_control
   SOURCES core/src/passive_transition.cpp core/src/receding_horizon.cpp core/src/closed_loop.cpp
   DEPENDS dwplan_chain dwplan_world Eigen3::Eigen TBB::tbb)
 
+# Issue 6: Kronecker-structured operators and planning, the quadrotor's reduced model.
+dwplan_add_component(dwplan_kronecker
+  SOURCES core/src/kronecker_operator.cpp core/src/kronecker_planner.cpp
+          core/src/reduced_quadrotor.cpp core/src/quadrotor.cpp
+  DEPENDS dwplan_planning dwplan_tree dwplan_chain)
+
 add_library(dwplan INTERFACE)
 add_library(dwplan::dwplan ALIAS dwplan)
 target_link_libraries(dwplan INTERFACE ${DWPLAN_COMPONENTS})

@@ -49,6 +49,11 @@ dwplan_add_test(figures_tests
   SOURCES figures_test.cpp
   LIBS dwplan_apps_figures)
 
+# Kronecker operators, contractions and planner; the quadrotor (issue 6).
+dwplan_add_test(kronecker_tests
+  SOURCES kronecker_test.cpp quadrotor_test.cpp
+  LIBS dwplan_kronecker)
+
 # Passive transition from a continuous state, receding-horizon control, the closed loop (issue 5).
 dwplan_add_test(control_tests
   SOURCES control_test.cpp closed_loop_test.cpp

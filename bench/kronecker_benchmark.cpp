@@ -1,0 +1,336 @@
+// Kronecker-structured operators and planning (issue 6), Google Benchmark.
+//
+//  BM_KroneckerMatvec/N      Q (P̄ ⊗ P̃) x without the product, N = 200 or 1000 states per axis
+//                            (40,000 / 1,000,000 states); counter rel_error vs the explicit one.
+//  BM_ExplicitMatvec/N       the same with the explicit sparse product (QPOperator).
+//  BM_FullResolution/S/E     the 40,000-state task (goal region + obstacles, non-separable) at
+//                            full resolution, S = 0 power / 1 Arnoldi, E = 0 Kronecker operator /
+//                            1 explicit sparse Q P.
+//  BM_KroneckerMatvec3       one mat-vec of the three-factor (8·10^6-state) operator.
+//  BM_KroneckerPlan/l/s/a    plan_kronecker at level l = 0, 2, 4: s = 0 Algorithm 2 from the
+//                            coarsest level down to l, s = 1 level l alone (cold start);
+//                            a = 0 power iteration, 1 Arnoldi on the iterative levels;
+//                            counters |X_l|, λ error, v error vs the exact z.
+//  BM_ThreeFactorSolve/S     the 8·10^6-state 3-D reduced model (x, y, z axes, 200 states each)
+//                            at full resolution with the three-factor operator; peak RSS.
+//
+// Grids: 200 states = 20 positions × 10 velocities on [−2, 2] m × [−1, 1] m/s (reduced_quadrotor
+// defaults). 1000 states = 100 × 10 on [−10, 10] m × [−1, 1] m/s with Mahalanobis radius 2, so
+// the explicit 10^6-state product (≈ 5·10^7 entries) fits in memory for the comparison.
+// Run with --benchmark_filter=... and DWPLAN_THREADS (default 2).
+#include <benchmark/benchmark.h>
+#include <sys/resource.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "dwplan/kronecker.hpp"
+#include "dwplan/kronecker_planner.hpp"
+#include "dwplan/perron_solvers.hpp"
+#include "dwplan/reduced_quadrotor.hpp"
+
+namespace dwplan {
+namespace {
+
+int threads() {
+  const char* t = std::getenv("DWPLAN_THREADS");
+  return t ? std::atoi(t) : 2;
+}
+
+double peak_rss_mib() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
+}
+
+ReducedAxisOptions axis_options(int states) {
+  ReducedAxisOptions o;
+  o.chain.threads = threads();
+  o.tree.threads = threads();
+  if (states == 1000) {
+    o.positions = 100;
+    o.position_half_width = 10.0;
+    o.chain.mahalanobis_radius = 2.0;
+  }
+  return o;
+}
+
+const ReducedAxis& axis(QuadrotorAxis a, int states) {
+  static std::map<std::pair<int, int>, std::unique_ptr<ReducedAxis>> cache;
+  auto& slot = cache[{static_cast<int>(a), states}];
+  if (!slot) slot = std::make_unique<ReducedAxis>(build_reduced_axis(a, axis_options(states)));
+  return *slot;
+}
+
+// The 40,000-state task: goal disc at (1.2, 1.2) (cost 0.5), two disc obstacles (cost +20),
+// elsewhere 1, plus 0.3 |v|². Not separable.
+Task planar_task() {
+  const StateSet s = kronecker_states(
+      {axis(QuadrotorAxis::x, 200).chain.states, axis(QuadrotorAxis::y, 200).chain.states});
+  Task task;
+  task.h = ReducedAxisOptions::default_chain().h;
+  task.q.resize(s.rows());
+  for (Eigen::Index n = 0; n < s.rows(); ++n) {
+    const double x = s(n, 0), y = s(n, 2);
+    const bool goal = (x - 1.2) * (x - 1.2) + (y - 1.2) * (y - 1.2) < 0.3 * 0.3;
+    const bool obstacle =
+        x * x + y * y < 0.6 * 0.6 || (x + 1.0) * (x + 1.0) + (y - 1.0) * (y - 1.0) < 0.4 * 0.4;
+    task.q[n] = (goal ? 0.5 : 1.0) + (obstacle ? 20.0 : 0.0) +
+                0.3 * (s(n, 1) * s(n, 1) + s(n, 3) * s(n, 3));
+  }
+  return task;
+}
+
+struct Reference {
+  Task task;
+  EigenResult exact;
+  // States with an incoming transition in both axes. The others (per axis (−2, +1 m/s) and
+  // (2, −1 m/s): at the wall, moving inward at full speed) are never a successor, so Φ_j (j ≥ 2,
+  // spans of T^{2^j} = (Pᵀ)^{2^j}) vanishes there and the optimal control never reads z there.
+  std::vector<char> reachable;
+};
+
+const Reference& reference() {
+  static const Reference ref = [] {
+    Reference r;
+    r.task = planar_task();
+    const KroneckerOperator op({KroneckerFactor(axis(QuadrotorAxis::x, 200).chain.P),
+                                KroneckerFactor(axis(QuadrotorAxis::y, 200).chain.P)},
+                               r.task.weights(), threads());
+    EigenOptions eo;
+    eo.tolerance = 1e-13;
+    r.exact = arnoldi_spectra(op, eo);
+    auto incoming = [](const TransitionMatrix& P) {
+      Eigen::VectorXd in = Eigen::VectorXd::Zero(P.cols());
+      for (Eigen::Index n = 0; n < P.rows(); ++n)
+        for (TransitionMatrix::InnerIterator it(P, n); it; ++it) in[it.col()] += it.value();
+      return in;
+    };
+    const Eigen::VectorXd ix = incoming(axis(QuadrotorAxis::x, 200).chain.P);
+    const Eigen::VectorXd iy = incoming(axis(QuadrotorAxis::y, 200).chain.P);
+    r.reachable.resize(40000);
+    for (int i = 0; i < 200; ++i)
+      for (int k = 0; k < 200; ++k) r.reachable[i * 200 + k] = ix[i] > 0 && iy[k] > 0;
+    return r;
+  }();
+  return ref;
+}
+
+// v error over the states that matter: reachable, with z ≥ 1e-3 max (v within 6.9 of the best
+// state).
+void accuracy_counters(benchmark::State& state, double lambda, const Eigen::VectorXd& z) {
+  const Reference& ref = reference();
+  double sum = 0, worst = 0, sum_kept = 0;
+  std::int64_t count = 0, floored = 0;
+  for (Eigen::Index n = 0; n < z.size(); ++n) {
+    if (ref.exact.z[n] < 1e-3 || !ref.reachable[n]) continue;
+    const double e = std::abs(std::log(std::max(z[n], 1e-300)) - std::log(ref.exact.z[n]));
+    sum += e * e;
+    worst = std::max(worst, e);
+    ++count;
+    if (z[n] <= 1e-11) {
+      ++floored;  // ẑ ≤ 0 raised to the floor (e.g. where Φ_j vanishes)
+    } else {
+      sum_kept += e * e;
+    }
+  }
+  state.counters["floored_relevant"] = static_cast<double>(floored);
+  state.counters["rms_v_err_unfloored"] =
+      count > floored ? std::sqrt(sum_kept / (count - floored)) : 0;
+  state.counters["lambda_rel_error"] = std::abs(lambda / ref.exact.lambda - 1.0);
+  state.counters["rms_v_err"] = count ? std::sqrt(sum / count) : 0;
+  state.counters["max_v_err"] = worst;
+  state.counters["states_compared"] = static_cast<double>(count);
+}
+
+void BM_KroneckerMatvec(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const ReducedAxis& a = axis(QuadrotorAxis::x, n);
+  const ReducedAxis& b = axis(QuadrotorAxis::y, n);
+  const std::int64_t N = static_cast<std::int64_t>(n) * n;
+  const Eigen::VectorXd w = Eigen::VectorXd::Constant(N, 0.9);
+  const KroneckerOperator op({KroneckerFactor(a.chain.P), KroneckerFactor(b.chain.P)}, w,
+                             threads());
+  Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(N, 0.5, 1.5), y(N);
+  for (auto _ : state) {
+    op.perform_op(x.data(), y.data());
+    benchmark::DoNotOptimize(y.data());
+  }
+  // Accuracy against the explicit product on a subset of rows.
+  const TransitionMatrix K = kronecker_matrix(op.factors());
+  const Eigen::VectorXd y_ref = w.asDiagonal() * (K * x);
+  state.counters["rel_error"] = (y - y_ref).norm() / y_ref.norm();
+  state.counters["states"] = static_cast<double>(N);
+  state.counters["factor_nnz"] = static_cast<double>(a.chain.P.nonZeros());
+  state.counters["explicit_nnz"] = static_cast<double>(K.nonZeros());
+  state.counters["peak_rss_MiB"] = peak_rss_mib();
+}
+BENCHMARK(BM_KroneckerMatvec)->Arg(200)->Arg(1000)->Unit(benchmark::kMillisecond);
+
+// One mat-vec with the three-factor operator of the 8·10^6-state model (uniform weights).
+void BM_KroneckerMatvec3(benchmark::State& state) {
+  const ReducedAxis& a = axis(QuadrotorAxis::x, 200);
+  const ReducedAxis& b = axis(QuadrotorAxis::y, 200);
+  const ReducedAxis& c = axis(QuadrotorAxis::z, 200);
+  const std::int64_t N = 200 * 200 * 200;
+  const KroneckerOperator op(
+      {KroneckerFactor(a.chain.P), KroneckerFactor(b.chain.P), KroneckerFactor(c.chain.P)},
+      Eigen::VectorXd::Constant(N, 0.9), threads());
+  Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(N, 0.5, 1.5), y(N);
+  for (auto _ : state) {
+    op.perform_op(x.data(), y.data());
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["states"] = static_cast<double>(N);
+  state.counters["peak_rss_MiB"] = peak_rss_mib();
+}
+BENCHMARK(BM_KroneckerMatvec3)->Unit(benchmark::kMillisecond);
+
+void BM_ExplicitMatvec(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const ReducedAxis& a = axis(QuadrotorAxis::x, n);
+  const ReducedAxis& b = axis(QuadrotorAxis::y, n);
+  const std::int64_t N = static_cast<std::int64_t>(n) * n;
+  const Eigen::VectorXd w = Eigen::VectorXd::Constant(N, 0.9);
+  const TransitionMatrix K =
+      kronecker_matrix({KroneckerFactor(a.chain.P), KroneckerFactor(b.chain.P)});
+  const QPOperator op(K, w, threads());
+  Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(N, 0.5, 1.5), y(N);
+  for (auto _ : state) {
+    op.perform_op(x.data(), y.data());
+    benchmark::DoNotOptimize(y.data());
+  }
+  state.counters["states"] = static_cast<double>(N);
+  state.counters["explicit_nnz"] = static_cast<double>(K.nonZeros());
+  state.counters["peak_rss_MiB"] = peak_rss_mib();
+}
+BENCHMARK(BM_ExplicitMatvec)->Arg(200)->Arg(1000)->Unit(benchmark::kMillisecond);
+
+void BM_FullResolution(benchmark::State& state) {
+  const bool arnoldi = state.range(0) == 1;
+  const bool explicit_product = state.range(1) == 1;
+  const Reference& ref = reference();
+  const ReducedAxis& a = axis(QuadrotorAxis::x, 200);
+  const ReducedAxis& b = axis(QuadrotorAxis::y, 200);
+  const Eigen::VectorXd w = ref.task.weights();
+  TransitionMatrix K;
+  std::unique_ptr<LinearOperator> op;
+  if (explicit_product) {
+    K = kronecker_matrix({KroneckerFactor(a.chain.P), KroneckerFactor(b.chain.P)});
+    op = std::make_unique<QPOperator>(K, w, threads());
+  } else {
+    op = std::make_unique<KroneckerOperator>(
+        std::vector<KroneckerFactor>{KroneckerFactor(a.chain.P), KroneckerFactor(b.chain.P)}, w,
+        threads());
+  }
+  EigenOptions eo;
+  eo.tolerance = 1e-8;  // the planner's default per-level tolerance
+  EigenResult r;
+  for (auto _ : state) {
+    r = arnoldi ? arnoldi_spectra(*op, eo) : power_iteration(*op, eo);
+    benchmark::DoNotOptimize(r.z.data());
+  }
+  state.SetLabel(std::string(arnoldi ? "arnoldi" : "power") +
+                 (explicit_product ? "/explicit" : "/kronecker") + " " + to_string(r.status));
+  accuracy_counters(state, r.lambda, r.z);
+  state.counters["matvecs"] = static_cast<double>(r.matvecs);
+  state.counters["dim"] = static_cast<double>(op->rows());
+}
+BENCHMARK(BM_FullResolution)
+    ->Args({0, 0})
+    ->Args({1, 0})
+    ->Args({0, 1})
+    ->Args({1, 1})
+    ->Unit(benchmark::kMillisecond);
+
+void BM_KroneckerPlan(benchmark::State& state) {
+  const int level = static_cast<int>(state.range(0));
+  const bool single = state.range(1) == 1;  // solve level l only (coarsest = l, cold start)
+  const Reference& ref = reference();
+  const ReducedAxis& a = axis(QuadrotorAxis::x, 200);
+  const ReducedAxis& b = axis(QuadrotorAxis::y, 200);
+  KroneckerPlannerOptions po;
+  po.level = level;
+  if (single) po.coarsest = level;
+  if (state.range(2) == 1) po.solver = LevelSolver::arnoldi;
+  po.threads = threads();
+  PlanResult p;
+  for (auto _ : state) {
+    p = plan_kronecker(a.chain.P, a.tree, b.chain.P, b.tree, ref.task, po);
+    benchmark::DoNotOptimize(p.z.data());
+  }
+  state.SetLabel(to_string(p.status));
+  accuracy_counters(state, p.lambda, p.z);
+  state.counters["dim"] = static_cast<double>(p.levels[0].dim);
+  state.counters["axis_dim"] = static_cast<double>(a.tree.dim(level));
+  state.counters["compress_s"] = p.compress_seconds;
+  state.counters["solve_s"] = p.solve_seconds;
+  state.counters["matvecs"] = static_cast<double>(p.total_matvecs);
+  state.counters["coarsest"] = p.coarsest;
+}
+BENCHMARK(BM_KroneckerPlan)
+    ->Args({0, 0, 0})
+    ->Args({2, 0, 0})
+    ->Args({4, 0, 0})
+    ->Args({0, 1, 0})
+    ->Args({2, 1, 0})
+    ->Args({4, 1, 0})
+    ->Args({0, 0, 1})
+    ->Args({2, 0, 1})
+    ->Args({4, 0, 1})
+    ->Unit(benchmark::kMillisecond);
+
+// The 3-D reduced model: (x, v_x) ⊗ (y, v_y) ⊗ (z, v_z), 8·10^6 states. Cost: goal ball at
+// (1.2, 1.2, 0.5) (0.5), a ball obstacle at the origin and the floor z < −1.5 (+20), elsewhere
+// 1, plus 0.3 |v|².
+void BM_ThreeFactorSolve(benchmark::State& state) {
+  const bool arnoldi = state.range(0) == 1;
+  const ReducedAxis& ax = axis(QuadrotorAxis::x, 200);
+  const ReducedAxis& ay = axis(QuadrotorAxis::y, 200);
+  const ReducedAxis& az = axis(QuadrotorAxis::z, 200);
+  const std::int64_t n = 200, N = n * n * n;
+  Task task;
+  task.h = ReducedAxisOptions::default_chain().h;
+  task.q.resize(N);
+  const StateSet& sx = ax.chain.states;
+  for (std::int64_t i = 0; i < n; ++i)
+    for (std::int64_t k = 0; k < n; ++k)
+      for (std::int64_t m = 0; m < n; ++m) {
+        const double x = sx(i, 0), y = ay.chain.states(k, 0), z = az.chain.states(m, 0);
+        const double v2 = sx(i, 1) * sx(i, 1) + ay.chain.states(k, 1) * ay.chain.states(k, 1) +
+                          az.chain.states(m, 1) * az.chain.states(m, 1);
+        const bool goal =
+            (x - 1.2) * (x - 1.2) + (y - 1.2) * (y - 1.2) + (z - 0.5) * (z - 0.5) < 0.4 * 0.4;
+        const bool obstacle = x * x + y * y + z * z < 0.6 * 0.6 || z < -1.5;
+        task.q[(i * n + k) * n + m] = (goal ? 0.5 : 1.0) + (obstacle ? 20.0 : 0.0) + 0.3 * v2;
+      }
+  Eigen::VectorXd w = task.weights();
+  task.q.resize(0);
+  const KroneckerOperator op(
+      {KroneckerFactor(ax.chain.P), KroneckerFactor(ay.chain.P), KroneckerFactor(az.chain.P)},
+      std::move(w), threads());
+  EigenOptions eo;
+  eo.tolerance = 1e-8;
+  eo.krylov_dimension = 10;  // 10 basis vectors of 64 MB
+  EigenResult r;
+  for (auto _ : state) {
+    r = arnoldi ? arnoldi_spectra(op, eo) : power_iteration(op, eo);
+    benchmark::DoNotOptimize(r.z.data());
+  }
+  state.SetLabel(std::string(arnoldi ? "arnoldi" : "power") + " " + to_string(r.status));
+  state.counters["states"] = static_cast<double>(N);
+  state.counters["lambda"] = r.lambda;
+  state.counters["residual"] = r.residual;
+  state.counters["matvecs"] = static_cast<double>(r.matvecs);
+  state.counters["solve_s"] = r.seconds;
+  state.counters["peak_rss_MiB"] = peak_rss_mib();
+}
+BENCHMARK(BM_ThreeFactorSolve)->Arg(0)->Arg(1)->Iterations(1)->Unit(benchmark::kSecond);
+
+}  // namespace
+}  // namespace dwplan
+
+BENCHMARK_MAIN();
