@@ -253,51 +253,65 @@ void plan_local(FractalRun& run) {
   lo.tolerance = run.config.tolerance;
   lo.z_floor = run.planner.z_floor;
   lo.threads = run.common.threads;
-  run.local = std::make_unique<LocalPlanner>(run.tree, run.chain.P, run.task, run.plan_l, lo);
   const Eigen::VectorXd x_cur = w.start;
-  run.local_start = run.local->plan((*run.passive)(x_cur), /*full_reference=*/true);
-
+  const Eigen::SparseVector<double> p_passive = (*run.passive)(x_cur);
   const Eigen::VectorXd& v_before = run.plan_l.v;
-  const Eigen::VectorXd v_after = value_from_desirability(run.local_start.solution.z);
-  run.error_before = offset_error(run.v, v_before);
-  run.error_after = offset_error(run.v, v_after);
-
-  const Eigen::VectorXd occupancy = run.local_start.occupancy.cwiseMax(0.0);
   run.path_rooms = rooms_on_the_way(w);
   Eigen::VectorXd on_the_way = Eigen::VectorXd::Zero(run.chain.states.rows());
   for (Eigen::Index n = 0; n < on_the_way.size(); ++n)
     if (std::find(run.path_rooms.begin(), run.path_rooms.end(), w.room[n]) != run.path_rooms.end())
       on_the_way[n] = 1;
-  const auto errors = [&](const Eigen::VectorXd& weights) {
-    const WeightedValueError b = weighted_value_error(run.v, v_before, weights);
-    const WeightedValueError a = weighted_value_error(run.v, v_after, weights);
+
+  // Both local methods from the same state: the paper's Algorithm 3 (augmented wavelets) and the
+  // Bellman region; the latter drives the "global + local" closed loop.
+  const auto report = [&](const LocalPlanner& planner, const LocalPlanResult& r) {
+    const Eigen::VectorXd v_after = value_from_desirability(r.solution.z);
+    const Eigen::VectorXd occupancy = r.occupancy.cwiseMax(0.0);
+    const auto errors = [&](const Eigen::VectorXd& weights) {
+      const WeightedValueError b = weighted_value_error(run.v, v_before, weights);
+      const WeightedValueError e = weighted_value_error(run.v, v_after, weights);
+      return nlohmann::json{
+          {"before", b.mean_abs_offset},
+          {"after", e.mean_abs_offset},
+          {"reduction", b.mean_abs_offset > 0 ? 1 - e.mean_abs_offset / b.mean_abs_offset : 0.0}};
+    };
     return nlohmann::json{
-        {"before", b.mean_abs_offset},
-        {"after", a.mean_abs_offset},
-        {"reduction", b.mean_abs_offset > 0 ? 1 - a.mean_abs_offset / b.mean_abs_offset : 0.0}};
+        {"method", r.solution.method},
+        {"status", to_string(r.solution.status)},
+        {"wavelets_added", r.solution.wavelets},
+        {"wavelet_share", r.candidate_wavelets > 0 ? static_cast<double>(r.solution.wavelets) /
+                                                         static_cast<double>(r.candidate_wavelets)
+                                                   : 0.0},
+        {"region_states", r.region_states},
+        {"region_share",
+         static_cast<double>(r.region_states) / static_cast<double>(run.chain.states.rows())},
+        {"nonpositive", r.solution.nonpositive},
+        {"lambda", r.solution.lambda},
+        {"occupancy_weighted_error", errors(occupancy)},
+        {"on_the_way_error", errors(on_the_way)},
+        {"rms_v_error_before", value_errors(run.v, v_before).rms},
+        {"rms_v_error_after", value_errors(run.v, v_after).rms},
+        {"seconds", r.seconds},
+        {"setup_seconds", planner.setup_seconds()}};
   };
+  const LocalPlanner augmented(run.tree, run.chain.P, run.task, run.plan_l, lo);
+  const LocalPlanResult ra = augmented.plan(p_passive, /*full_reference=*/true);
+  lo.method = LocalMethod::bellman_region;
+  run.local = std::make_unique<LocalPlanner>(run.tree, run.chain.P, run.task, run.plan_l, lo);
+  run.local_start = run.local->plan(p_passive, /*full_reference=*/true);
+  run.error_before = offset_error(run.v, v_before);
+  run.error_after = offset_error(run.v, value_from_desirability(run.local_start.solution.z));
+
   const LocalPlanResult& r = run.local_start;
-  run.local_report = {
-      {"x_cur", {x_cur.x(), x_cur.y()}},
-      {"level", r.level},
-      {"k_lp", r.k_lp},
-      {"bases", run.tree.dim(r.level)},
-      {"candidate_wavelets", r.candidate_wavelets},
-      {"wavelets_added", r.solution.wavelets},
-      {"wavelet_share", r.candidate_wavelets > 0 ? static_cast<double>(r.solution.wavelets) /
-                                                       static_cast<double>(r.candidate_wavelets)
-                                                 : 0.0},
-      {"method", r.solution.method},
-      {"status", to_string(r.solution.status)},
-      {"lambda", r.solution.lambda},
-      {"occupancy_l1_difference", r.occupancy_l1_difference},
-      {"occupancy_weighted_error", errors(occupancy)},
-      {"rooms_on_the_way", run.path_rooms},
-      {"on_the_way_error", errors(on_the_way)},
-      {"rms_v_error_before", value_errors(run.v, v_before).rms},
-      {"rms_v_error_after", value_errors(run.v, v_after).rms},
-      {"seconds", r.seconds},
-      {"setup_seconds", run.local->setup_seconds()}};
+  run.local_report = {{"x_cur", {x_cur.x(), x_cur.y()}},
+                      {"level", r.level},
+                      {"k_lp", r.k_lp},
+                      {"bases", run.tree.dim(r.level)},
+                      {"candidate_wavelets", r.candidate_wavelets},
+                      {"occupancy_l1_difference", r.occupancy_l1_difference},
+                      {"rooms_on_the_way", run.path_rooms},
+                      {"augmented_wavelets", report(augmented, ra)},
+                      {"bellman_region", report(*run.local, r)}};
 }
 
 // Phase (v): the closed loop from the start to the goal disk, per policy.
@@ -333,7 +347,7 @@ void run_closed_loop(FractalRun& run) {
   const std::vector<std::pair<std::string, PolicyFactory>> policies = {
       {"full resolution", fixed_policy(run.exact.z)},
       {"global level " + std::to_string(run.config.level), fixed_policy(run.plan_l.z)},
-      {"global + local", periodic_policy(replan, every)}};
+      {"global + local", periodic_policy(replan, every)}};  // Bellman region
   for (const auto& [name, factory] : policies)
     run.closed_loop.push_back(
         {name, simulator.run_many(x0, factory, task, run.config.runs, run.config.run_seed)});
@@ -607,15 +621,17 @@ void print_report(const FractalRun& run) {
               << a.iterations << std::setw(9) << a.cold_iterations
               << (a.level == l ? "   <- global plan level l" : "") << "\n";
   }
-  const nlohmann::json& lp = run.local_report;
-  std::cout << std::setprecision(3) << "  local planning at (" << run.world().start.x() << ", "
-            << run.world().start.y() << "): +" << lp["wavelets_added"].get<std::int64_t>()
-            << " wavelets (" << 100 * lp["wavelet_share"].get<double>()
-            << "% of the candidates); occupancy-weighted |v - v_hat| "
-            << lp["occupancy_weighted_error"]["before"].get<double>() << " -> "
-            << lp["occupancy_weighted_error"]["after"].get<double>() << ", rooms on the way "
-            << lp["on_the_way_error"]["before"].get<double>() << " -> "
-            << lp["on_the_way_error"]["after"].get<double>() << "\n";
+  for (const char* method : {"augmented_wavelets", "bellman_region"}) {
+    const nlohmann::json& lp = run.local_report[method];
+    std::cout << std::setprecision(3) << "  local planning (" << method << "): +"
+              << lp["wavelets_added"].get<std::int64_t>() << " wavelets, "
+              << lp["region_states"].get<std::int64_t>()
+              << " region states; occupancy-weighted |v - v_hat| "
+              << lp["occupancy_weighted_error"]["before"].get<double>() << " -> "
+              << lp["occupancy_weighted_error"]["after"].get<double>() << ", rooms on the way "
+              << lp["on_the_way_error"]["before"].get<double>() << " -> "
+              << lp["on_the_way_error"]["after"].get<double>() << "\n";
+  }
   for (const FractalRun::PolicyRuns& p : run.closed_loop) {
     const ClosedLoopStats& st = p.result.stats;
     std::cout << "  closed loop, " << std::setw(16) << std::left << p.name << std::right

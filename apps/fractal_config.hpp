@@ -36,7 +36,10 @@ struct FractalConfig {
   /// Levels of v̂ drawn beside v (Fig. 3); 1 … 4 levels, each 0 … 40 (paper: 8 and 12).
   std::vector<int> figure_levels = {8, 12};
   // Phase (iv): local planning (Algorithm 3).
-  int k_lp = 1024;  ///< occupancy horizon k_LP in steps, 1 … 2^20 (default 1024 = 2^10)
+  /// Occupancy horizon k_LP in steps, 1 … 2^20: a multiple of 2^l. Default 256 = 2^8, one
+  /// compressed step at the paper's l = 8 (2.56 s at h = 0.01): measured on the depth-2 task, the
+  /// Bellman-region local plan cuts the occupancy-weighted error 58 % at 256, 8 % at 1024.
+  int k_lp = 256;
   // Phase (v): receding-horizon control and the closed loop.
   int k_rhc = 10;              ///< horizon k_RHC in steps, 1 … 10000 (τ = h k_RHC; default 10)
   double tau_r = 0.05;         ///< re-planning period τ_r, (0, h k_RHC] (default 0.05)

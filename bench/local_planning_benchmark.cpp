@@ -128,10 +128,11 @@ Fixture& fixture() {
   return *f;
 }
 
-// Args: {K (0 = default), k_LP / 2^l}.
+// Args: {K (0 = default), k_LP / 2^l, method (0 = augmented wavelets, 1 = Bellman region)}.
 void BM_LocalPlan(benchmark::State& state) {
   Fixture& f = fixture();
   LocalPlanOptions o;
+  o.method = state.range(2) == 0 ? LocalMethod::augmented_wavelets : LocalMethod::bellman_region;
   o.top_k = state.range(0);
   o.k_lp = static_cast<int>(state.range(1)) << kLevel;
   o.cold_start_reference = true;
@@ -158,6 +159,7 @@ void BM_LocalPlan(benchmark::State& state) {
   const WeightedValueError nb = weighted_value_error(f.v, f.plan.v, near);
   const WeightedValueError na = weighted_value_error(f.v, r.solution.v, near);
   state.counters["K"] = static_cast<double>(r.selected.size());
+  state.counters["region_states"] = static_cast<double>(r.region_states);
   state.counters["k_lp"] = r.k_lp;
   state.counters["wavelet_frac"] =
       static_cast<double>(r.selected.size()) / static_cast<double>(r.candidate_wavelets);
@@ -181,9 +183,12 @@ void BM_LocalPlan(benchmark::State& state) {
   state.counters["compress_s"] = planner.compressed_chain().seconds;
 }
 BENCHMARK(BM_LocalPlan)
-    ->ArgsProduct({{0, 60, 120, 240}, {4}})
-    ->Args({120, 1})
-    ->Args({120, 16})
+    ->ArgsProduct({{0, 60, 120, 240}, {4}, {0}})
+    ->Args({120, 1, 0})
+    ->Args({120, 16, 0})
+    ->Args({0, 1, 1})
+    ->Args({0, 4, 1})
+    ->Args({0, 16, 1})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(1);
 

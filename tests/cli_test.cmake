@@ -136,7 +136,8 @@ if(fractal_rms0 GREATER 1e-4)
 endif()
 # Phases (iv)-(v): local planning added wavelets; the closed loop ran 10 runs per policy and
 # reports a success rate for each.
-string(JSON fractal_added GET "${fractal_summary}" local_planning wavelets_added)
+string(JSON fractal_added GET "${fractal_summary}" local_planning augmented_wavelets
+            wavelets_added)
 if(fractal_added LESS 1)
   message(FATAL_ERROR "fractal: local planning added ${fractal_added} wavelets")
 endif()

@@ -88,3 +88,31 @@ TEST(BellmanCompletion, RejectsBadInput) {
 
 }  // namespace
 }  // namespace dwplan
+
+namespace dwplan {
+namespace {
+
+// A region re-solved with exact boundary values and the exact λ reproduces the exact z, however
+// wrong the region's entries were; the region's size counts as completed.
+TEST(BellmanRegion, ExactBoundaryValuesGiveTheExactRegion) {
+  const ExactProblem e = exact_problem(70, 21);
+  ASSERT_TRUE(e.exact.ok());
+  Eigen::VectorXd damaged = e.exact.z;
+  std::vector<char> region(70, 0);
+  for (int n = 10; n < 30; ++n) {
+    region[n] = 1;
+    damaged[n] *= 1.0 + 0.5 * std::sin(n);  // wrong but positive: not below any floor
+  }
+  const FlooredDesirability f =
+      complete_desirability_on(e.P, e.weights, e.exact.lambda, damaged, region, 1e-12);
+  EXPECT_EQ(f.completed, 20);
+  EXPECT_EQ(f.floored, 0);
+  const Eigen::VectorXd z = e.exact.z / e.exact.z.maxCoeff();
+  EXPECT_LE((f.z - z).cwiseAbs().maxCoeff(), 1e-10);
+  EXPECT_THROW(complete_desirability_on(e.P, e.weights, e.exact.lambda, damaged,
+                                        std::vector<char>(3, 1), 1e-12),
+               InputError);
+}
+
+}  // namespace
+}  // namespace dwplan

@@ -359,7 +359,7 @@ TEST(FractalConfig, DefaultsAreThePapers) {
   EXPECT_EQ(c.level, 8);
   EXPECT_EQ(c.depth, 2);
   EXPECT_EQ(c.samples_per_room, 100);
-  EXPECT_EQ(c.k_lp, 1024);
+  EXPECT_EQ(c.k_lp, 256);
   EXPECT_EQ(c.k_rhc, 10);
   EXPECT_EQ(c.tau_r, 0.05);
   EXPECT_EQ(c.runs, 100);

@@ -458,6 +458,39 @@ TEST_F(LocalPlannerTest, LocalPlannerReducesTheErrorWhereTheRobotGoes) {
   EXPECT_TRUE((r2.solution.z.array() == r.solution.z.array()).all());
 }
 
+// LocalMethod::bellman_region: the most visited states are re-solved from the Bellman equation
+// with the global ẑ as boundary values; positive, within the region cap, and better where the
+// robot goes.
+TEST_F(LocalPlannerTest, BellmanRegionReducesTheErrorWhereTheRobotGoes) {
+  const int l = test_level();
+  const PlanResult plan = global_plan(l);
+  LocalPlanOptions o;
+  o.threads = 1;
+  o.method = LocalMethod::bellman_region;
+  o.max_region_share = 0.2;
+  const LocalPlanner planner(*tree_, chain_->P, *task_, plan, o);
+  const Eigen::Index start = nearest_state(chain_->X, Eigen::RowVector2d(0.15, 0.15));
+  const LocalPlanResult r = planner.plan(row_of(chain_->P, start), false);
+  ASSERT_EQ(r.solution.status, EigenStatus::converged) << r.solution.message;
+  EXPECT_EQ(r.solution.method, "bellman_region");
+  EXPECT_TRUE(r.selected.empty());
+  EXPECT_GE(r.region_states, 1);
+  EXPECT_LE(r.region_states, static_cast<std::int64_t>(0.2 * static_cast<double>(tree_->dim(0))));
+  EXPECT_GT(r.solution.z.minCoeff(), 0.0);
+  EXPECT_DOUBLE_EQ(r.solution.z.maxCoeff(), 1.0);
+  const Eigen::VectorXd v = value_from_desirability(reference_->z);
+  const Eigen::VectorXd weight = r.occupancy.cwiseMax(0.0);
+  const double before = weighted_value_error(v, plan.v, weight).mean_abs_offset;
+  const double after = weighted_value_error(v, r.solution.v, weight).mean_abs_offset;
+  RecordProperty("before", std::to_string(before));
+  RecordProperty("after", std::to_string(after));
+  EXPECT_LT(after, before);
+  LocalPlanOptions bad = o;
+  bad.region_mass = 0;
+  EXPECT_THROW(bad.validate(), InputError);
+  EXPECT_THROW(parse_local_method("wavelets"), InputError);
+}
+
 TEST(WeightedValueError, RemovesTheWeightedMedianOffset) {
   Eigen::VectorXd v(4), vh(4), w(4);
   v << 1, 2, 3, 10;

@@ -59,22 +59,38 @@ FlooredDesirability floor_desirability(const Eigen::VectorXd& z_raw, double z_fl
 FlooredDesirability complete_desirability(const TransitionMatrix& P,
                                           const Eigen::VectorXd& q_weights, double lambda_hat,
                                           const Eigen::VectorXd& z_raw, double z_floor) {
+  return complete_desirability_on(P, q_weights, lambda_hat, z_raw, {}, z_floor);
+}
+
+FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
+                                             const Eigen::VectorXd& q_weights, double lambda_hat,
+                                             const Eigen::VectorXd& z_raw,
+                                             const std::vector<char>& region, double z_floor) {
   const Eigen::Index N = P.rows();
   DWPLAN_REQUIRE(P.cols() == N && z_raw.size() == N && q_weights.size() == N,
                  "complete_desirability: P is " << P.rows() << " x " << P.cols() << ", q has "
                                                 << q_weights.size() << " and z has " << z_raw.size()
                                                 << " values");
+  DWPLAN_REQUIRE(region.empty() || static_cast<Eigen::Index>(region.size()) == N,
+                 "complete_desirability: the region has " << region.size() << " entries for " << N
+                                                          << " states");
   DWPLAN_REQUIRE(std::isfinite(lambda_hat) && lambda_hat > 0,
                  "complete_desirability: lambda_hat = " << lambda_hat << " must be > 0");
   FlooredDesirability out;
   out.z = normalized(z_raw, z_floor);
 
-  // F = entries below the floor, numbered in state order.
+  // F = the region and the entries below the floor, numbered in state order.
   std::vector<Eigen::Index> position(static_cast<std::size_t>(N), -1);
   Eigen::Index m = 0;
   for (Eigen::Index n = 0; n < N; ++n) {
     if (out.z[n] <= 0) ++out.nonpositive;
-    if (out.z[n] < z_floor) position[static_cast<std::size_t>(n)] = m++;
+    const bool in_region = !region.empty() && region[static_cast<std::size_t>(n)] != 0;
+    if (in_region || out.z[n] < z_floor) position[static_cast<std::size_t>(n)] = m++;
+  }
+  if (m == N) {
+    // Nothing left to serve as boundary values: keep the projection (floored below).
+    finish(out, z_floor);
+    return out;
   }
   if (m > 0) {
     // (λ̂ I − Q_F P_FF) z_F = Q_F P_FK ẑ_K.
@@ -104,13 +120,12 @@ FlooredDesirability complete_desirability(const TransitionMatrix& P,
       const Eigen::Index row = position[static_cast<std::size_t>(n)];
       if (row < 0) continue;
       const double value = zF.size() == m ? zF[row] : 0.0;
-      if (std::isfinite(value) && value >= z_floor) {
-        out.z[n] = std::min(value, 1.0);
-        ++out.completed;
-      } else {
-        out.z[n] = 0;  // raised to the floor and counted by finish()
-      }
+      out.z[n] = std::isfinite(value) && value > 0 ? value : 0.0;  // 0: floored by finish()
     }
+    const double zmax = out.z.maxCoeff();
+    if (zmax > 1) out.z /= zmax;  // a region holding the old maximum may exceed it
+    for (Eigen::Index n = 0; n < N; ++n)
+      if (position[static_cast<std::size_t>(n)] >= 0 && out.z[n] >= z_floor) ++out.completed;
   }
   finish(out, z_floor);
   return out;

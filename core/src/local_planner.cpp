@@ -69,6 +69,11 @@ WaveletSelection parse_wavelet_selection(const std::string& name) {
 }
 
 void LocalPlanOptions::validate() const {
+  DWPLAN_REQUIRE(region_mass > 0 && region_mass <= 1,
+                 "LocalPlanOptions.region_mass = " << region_mass << " must be in (0, 1]");
+  DWPLAN_REQUIRE(
+      max_region_share > 0 && max_region_share <= 1,
+      "LocalPlanOptions.max_region_share = " << max_region_share << " must be in (0, 1]");
   DWPLAN_REQUIRE(k_lp >= 0,
                  "LocalPlanOptions.k_lp = " << k_lp << " must be >= 0 (0 = the default 4 * 2^l)");
   DWPLAN_REQUIRE(selection == WaveletSelection::top_k || selection == WaveletSelection::threshold,
@@ -531,6 +536,7 @@ LocalPlanner::LocalPlanner(const DiffusionWaveletTree& tree, const TransitionMat
   k_lp_ = options_.resolved_k_lp(level_);
   w_l_ = plan.at(level_).w;
   z_global_ = plan.z;
+  lambda_global_ = plan.lambda > 0 ? plan.lambda : 1.0;
   opt_ = optimal_transition(P, z_global_);
   chain_ = compress_optimal_chain(tree, opt_, level_, options_.threads);
   dictionary_ = wavelet_dictionary(tree, level_);
@@ -559,9 +565,65 @@ LocalPlanResult LocalPlanner::plan(const Eigen::SparseVector<double>& p_passive,
   for (const std::int64_t c : r.selected)
     r.selected_ids.push_back(dictionary_.ids[static_cast<std::size_t>(c)]);
   r.score_seconds = seconds_since(t_score);
-  r.solution = solve_augmented(tree_, P_, task_, dictionary_, r.selected, w_l_, options_);
+  if (options_.method == LocalMethod::augmented_wavelets) {
+    r.solution = solve_augmented(tree_, P_, task_, dictionary_, r.selected, w_l_, options_);
+  } else {
+    r.selected.clear();
+    r.selected_ids.clear();
+    r.solution = solve_region(r.occupancy.cwiseMax(0.0), r.region_states);
+  }
   r.seconds = seconds_since(t0);
   return r;
+}
+
+AugmentedSolution LocalPlanner::solve_region(const Eigen::VectorXd& occupancy,
+                                             std::int64_t& region_states) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Eigen::Index N = occupancy.size();
+  // The most visited states (ties: lower index) until region_mass of the occupancy is covered.
+  std::vector<Eigen::Index> order(static_cast<std::size_t>(N));
+  for (Eigen::Index n = 0; n < N; ++n) order[static_cast<std::size_t>(n)] = n;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](Eigen::Index a, Eigen::Index b) { return occupancy[a] > occupancy[b]; });
+  const double total = occupancy.sum();
+  const auto cap =
+      static_cast<std::int64_t>(std::floor(options_.max_region_share * static_cast<double>(N)));
+  std::vector<char> region(static_cast<std::size_t>(N), 0);
+  double covered = 0;
+  region_states = 0;
+  for (const Eigen::Index n : order) {
+    if (region_states >= cap || occupancy[n] <= 0 || covered >= options_.region_mass * total) break;
+    region[static_cast<std::size_t>(n)] = 1;
+    covered += occupancy[n];
+    ++region_states;
+  }
+  AugmentedSolution out;
+  out.method = "bellman_region";
+  out.dim = region_states;
+  out.lambda = lambda_global_;
+  const Eigen::VectorXd q_weights = task_.weights();
+  FlooredDesirability fd =
+      complete_desirability_on(P_, q_weights, lambda_global_, z_global_, region, options_.z_floor);
+  out.status = EigenStatus::converged;
+  out.z = std::move(fd.z);
+  out.v = std::move(fd.v);
+  out.nonpositive = fd.nonpositive;
+  out.floored = fd.floored;
+  out.completed = fd.completed;
+  out.solve_seconds = seconds_since(t0);
+  return out;
+}
+
+const char* to_string(LocalMethod method) {
+  return method == LocalMethod::augmented_wavelets ? "augmented_wavelets" : "bellman_region";
+}
+
+LocalMethod parse_local_method(const std::string& name) {
+  if (name == "augmented_wavelets") return LocalMethod::augmented_wavelets;
+  if (name == "bellman_region") return LocalMethod::bellman_region;
+  DWPLAN_REQUIRE(false,
+                 "local method '" << name << "' is not one of augmented_wavelets, bellman_region");
+  return LocalMethod::augmented_wavelets;
 }
 
 WeightedValueError weighted_value_error(const Eigen::VectorXd& v, const Eigen::VectorXd& v_hat,

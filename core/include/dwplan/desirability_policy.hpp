@@ -27,6 +27,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <vector>
 
 #include "dwplan/markov_chain.hpp"
 
@@ -57,6 +58,16 @@ FlooredDesirability floor_desirability(const Eigen::VectorXd& z_raw, double z_fl
 FlooredDesirability complete_desirability(const TransitionMatrix& P,
                                           const Eigen::VectorXd& q_weights, double lambda_hat,
                                           const Eigen::VectorXd& z_raw, double z_floor);
+
+/// Bellman completion on F = `region` ∪ {entries below z_floor}: the entries of the region are
+/// re-solved from the linear Bellman equation with every other entry fixed, even where ẑ was
+/// fine — a local full-resolution refinement of ẑ with the rest of the plan as boundary values
+/// (LocalMethod::bellman_region of dwplan/local_planner.hpp). `region` has |X| entries (nonzero =
+/// in the region) or is empty. The result is rescaled to max z = 1 after the solve.
+FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
+                                             const Eigen::VectorXd& q_weights, double lambda_hat,
+                                             const Eigen::VectorXd& z_raw,
+                                             const std::vector<char>& region, double z_floor);
 
 /// Dispatches on `policy`.
 FlooredDesirability apply_nonpositive_policy(NonpositivePolicy policy, const TransitionMatrix& P,

@@ -59,7 +59,28 @@ const char* to_string(WaveletSelection selection);  ///< "top_k" or "threshold"
 /// Parses "top_k" / "threshold"; InputError listing both otherwise.
 WaveletSelection parse_wavelet_selection(const std::string& name);
 
+/// How the detailed local plan is computed once the occupancy d^{π*} is known.
+enum class LocalMethod {
+  /// The paper's Algorithm 3, lines 11–14: wavelets scored by d, the augmented eigenproblem on
+  /// [Φ_l, Ψ_LP]. See the known limitation above.
+  augmented_wavelets,
+  /// Beyond the paper: the states carrying region_mass of the occupancy (at most
+  /// max_region_share · |X| of them) are re-solved at full resolution from the linear Bellman
+  /// equation with the global ẑ_l as boundary values everywhere else
+  /// (complete_desirability_on in dwplan/desirability_policy.hpp; one sparse LU of the region's
+  /// size, an M-matrix, so ẑ stays positive). Same occupancy, no wavelets.
+  bellman_region,
+};
+const char* to_string(LocalMethod method);  ///< "augmented_wavelets" or "bellman_region"
+/// Parses the names above; InputError listing them otherwise.
+LocalMethod parse_local_method(const std::string& name);
+
 struct LocalPlanOptions {
+  LocalMethod method = LocalMethod::augmented_wavelets;
+  /// bellman_region: share of the occupancy mass Σ max(d, 0) the region covers, in (0, 1].
+  double region_mass = 0.9;
+  /// bellman_region: the region holds at most this share of the states, in (0, 1].
+  double max_region_share = 0.1;
   /// k_LP, the occupancy horizon in fine steps: a positive multiple of 2^l (l = the plan's
   /// level). 0 = the default 4 · 2^l (4 compressed steps; at the paper's l = 8, h = 0.01 that is
   /// 1024 steps = 10.24 s, about the time the controlled robot needs to leave its room).
@@ -230,6 +251,7 @@ struct LocalPlanResult {
   Eigen::VectorXd scores;              ///< s over the dictionary (computed from max(d, 0))
   std::vector<std::int64_t> selected;  ///< dictionary columns of Ψ_LP, best first
   std::vector<WaveletId> selected_ids;
+  std::int64_t region_states = 0;       ///< bellman_region: states re-solved (0 otherwise)
   std::int64_t candidate_wavelets = 0;  ///< |X| − |X_l|
   AugmentedSolution solution;           ///< λ̂, ẑ, iterations, …
   double occupancy_seconds = 0, score_seconds = 0, seconds = 0;
@@ -266,10 +288,14 @@ class LocalPlanner {
   LocalPlanOptions options_;
   int level_ = 0, k_lp_ = 1;
   Eigen::VectorXd z_global_, w_l_;
+  double lambda_global_ = 1;
   OptimalTransition opt_;
   CompressedOptimalChain chain_;
   WaveletDictionary dictionary_;
   double setup_seconds_ = 0;
+  // LocalMethod::bellman_region: the region and its Bellman completion (region_states out).
+  AugmentedSolution solve_region(const Eigen::VectorXd& occupancy,
+                                 std::int64_t& region_states) const;
 };
 
 /// Mean |v − v̂| weighted by `weights` (≥ 0, positive sum; e.g. the occupancy max(d, 0), or an
