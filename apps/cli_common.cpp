@@ -1,6 +1,11 @@
 #include "cli_common.hpp"
 
 #include <chrono>
+#include <iostream>
+#include <stdexcept>
+#include <vector>
+
+#include "dwplan/linear_operator.hpp"
 
 namespace dwplan::cli {
 namespace {
@@ -49,6 +54,47 @@ nlohmann::json to_json(const ChainSummary& s) {
           {"cov_error", to_json(c.cov_error_interior)},
           {"diffusion_ratio", to_json(c.diffusion_ratio_interior)}}}}},
   };
+}
+
+nlohmann::json to_json(const std::vector<LevelAccuracy>& table) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (const LevelAccuracy& a : table) {
+    rows.push_back({{"level", a.level},
+                    {"dim", a.dim},
+                    {"rms_v_error", a.rms_v},
+                    {"max_v_error", a.max_v},
+                    {"lambda_error", a.lambda_error},
+                    {"mean_kl", a.mean_kl},
+                    {"nonpositive", a.nonpositive},
+                    {"floored", a.floored},
+                    {"completed", a.completed},
+                    {"method", a.method},
+                    {"iterations", a.iterations},
+                    {"cold_iterations", a.cold_iterations},
+                    {"seconds", a.seconds},
+                    {"cold_seconds", a.cold_seconds}});
+  }
+  return rows;
+}
+
+ExactReference solve_exact_reference(const TransitionMatrix& P, const Task& task, int threads,
+                                     const std::string& command) {
+  const Eigen::VectorXd weights = task.weights();  // QPOperator keeps a reference
+  const QPOperator qp(P, weights, threads);
+  EigenOptions options;
+  options.tolerance = 1e-12;
+  std::vector<PerronSolver> candidates = {PerronSolver::shift_invert};
+  if (P.rows() <= 3000) candidates.push_back(PerronSolver::dense);
+  candidates.push_back(PerronSolver::arnoldi_spectra);
+  ExactReference exact;
+  for (PerronSolver solver : candidates) {
+    exact.result = solve_perron(solver, qp, options);
+    exact.solver = solver;
+    if (exact.result.ok()) return exact;
+    std::cerr << "dwplan " << command << ": warning: reference solver " << to_string(solver) << ": "
+              << to_string(exact.result.status) << ": " << exact.result.message << "\n";
+  }
+  throw std::runtime_error("no full-resolution solver converged for the reference solution");
 }
 
 }  // namespace dwplan::cli

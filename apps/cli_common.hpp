@@ -6,6 +6,9 @@
 #include <string>
 
 #include "dwplan/markov_chain.hpp"
+#include "dwplan/multiscale_planner.hpp"
+#include "dwplan/perron_solvers.hpp"
+#include "dwplan/task.hpp"
 
 namespace dwplan::cli {
 
@@ -21,6 +24,20 @@ void add_common_options(CLI::App& command, CommonOptions& options);
 
 nlohmann::json to_json(const ErrorStats& stats);
 nlohmann::json to_json(const ChainSummary& summary);
+
+/// The per-level accuracy table (plan_accuracy) as the `levels` list of a summary.json.
+nlohmann::json to_json(const std::vector<LevelAccuracy>& table);
+
+/// The exact full-resolution baseline of `plan` and `fractal`: shift-invert with a sparse LU at
+/// residual ≤ 1e-12; if it does not deliver a converged Perron vector (clustered top eigenvalues
+/// can stall it), the dense solver (≤ 3,000 states) and then Arnoldi, each failure warned about on
+/// stderr as "dwplan COMMAND: warning: …". Throws std::runtime_error when none converges.
+struct ExactReference {
+  PerronSolver solver = PerronSolver::shift_invert;  ///< the one that produced `result`
+  EigenResult result;
+};
+ExactReference solve_exact_reference(const TransitionMatrix& P, const Task& task, int threads,
+                                     const std::string& command);
 
 /// Wall-clock seconds since the process started dwplan's main().
 double elapsed_seconds();

@@ -163,28 +163,15 @@ void build_tree(FractalRun& run) {
   if (run.group_level >= 0) run.localization["groups"] = report(run.group_level, run.world().group);
 }
 
-// The exact baseline: shift-invert with a sparse LU at residual ≤ 1e-12, falling back to the
-// dense solver (small chains) and Arnoldi when it does not converge (as `dwplan plan` does).
+// The exact baseline (solve_exact_reference, cli_common.hpp: shift-invert with fallbacks).
 void solve_reference(FractalRun& run) {
   run.task.h = run.config.h;
   run.task.q = run.world().cost(run.chain.states);
   run.task.validate(run.chain.states.rows());
-  const Eigen::VectorXd weights = run.task.weights();  // QPOperator keeps a reference
-  const QPOperator qp(run.chain.P, weights, run.common.threads);
-  EigenOptions o;
-  o.tolerance = 1e-12;
-  std::vector<PerronSolver> candidates = {PerronSolver::shift_invert};
-  if (run.chain.P.rows() <= 3000) candidates.push_back(PerronSolver::dense);
-  candidates.push_back(PerronSolver::arnoldi_spectra);
-  for (PerronSolver solver : candidates) {
-    run.exact = solve_perron(solver, qp, o);
-    run.exact_solver = solver;
-    if (run.exact.ok()) break;
-    std::cerr << "dwplan fractal: warning: reference solver " << to_string(solver) << ": "
-              << to_string(run.exact.status) << ": " << run.exact.message << "\n";
-  }
-  if (!run.exact.ok())
-    throw std::runtime_error("no full-resolution solver converged for the reference solution");
+  ExactReference reference =
+      solve_exact_reference(run.chain.P, run.task, run.common.threads, "fractal");
+  run.exact = std::move(reference.result);
+  run.exact_solver = reference.solver;
   run.v = value_from_desirability(run.exact.z);
 }
 
@@ -518,23 +505,7 @@ void write_values_csv(const FractalRun& run) {
 }
 
 nlohmann::json summary_json(const FractalRun& run) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (const LevelAccuracy& a : run.table) {
-    rows.push_back({{"level", a.level},
-                    {"dim", a.dim},
-                    {"rms_v_error", a.rms_v},
-                    {"max_v_error", a.max_v},
-                    {"lambda_error", a.lambda_error},
-                    {"mean_kl", a.mean_kl},
-                    {"nonpositive", a.nonpositive},
-                    {"floored", a.floored},
-                    {"completed", a.completed},
-                    {"method", a.method},
-                    {"iterations", a.iterations},
-                    {"cold_iterations", a.cold_iterations},
-                    {"seconds", a.seconds},
-                    {"cold_seconds", a.cold_seconds}});
-  }
+  const nlohmann::json rows = to_json(run.table);
   nlohmann::json dims = nlohmann::json::array();
   for (int j = 0; j <= run.tree.levels(); ++j) dims.push_back(run.tree.dim(j));
   const TreeSummary& ts = run.tree.summary();

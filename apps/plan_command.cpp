@@ -69,27 +69,11 @@ void run_plan(PlanCommandOptions o) {
   }
   const Task task = make_task(o, source);
 
-  // The exact baseline: shift-invert with a sparse LU at residual ≤ 1e-12. If it does not
-  // deliver a converged Perron vector (clustered top eigenvalues can stall it), fall back to the
-  // dense solver (small chains) and then to Arnoldi, and say which one produced the reference.
-  const Eigen::VectorXd q_weights = task.weights();  // QPOperator keeps a reference
-  const QPOperator qp(P, q_weights, o.common.threads);
-  EigenOptions exact_options;
-  exact_options.tolerance = 1e-12;
-  std::vector<PerronSolver> candidates = {PerronSolver::shift_invert};
-  if (P.rows() <= 3000) candidates.push_back(PerronSolver::dense);
-  candidates.push_back(PerronSolver::arnoldi_spectra);
-  EigenResult exact;
-  PerronSolver exact_solver = candidates.front();
-  for (PerronSolver solver : candidates) {
-    exact = solve_perron(solver, qp, exact_options);
-    exact_solver = solver;
-    if (exact.ok()) break;
-    std::cerr << "dwplan plan: warning: reference solver " << to_string(solver) << ": "
-              << to_string(exact.status) << ": " << exact.message << "\n";
-  }
-  if (!exact.ok())
-    throw std::runtime_error("no full-resolution solver converged for the reference solution");
+  // The exact baseline (shift-invert, with fallbacks; see cli_common.hpp).
+  const Eigen::VectorXd q_weights = task.weights();
+  const ExactReference reference = solve_exact_reference(P, task, o.common.threads, "plan");
+  const EigenResult& exact = reference.result;
+  const PerronSolver exact_solver = reference.solver;
 
   o.planner.threads = o.common.threads;
   o.planner.solver = o.level_solver == "arnoldi" ? LevelSolver::arnoldi : LevelSolver::power;
@@ -116,23 +100,7 @@ void run_plan(PlanCommandOptions o) {
     write_column(out, "v_hat_" + std::to_string(j) + ".csv", "v_hat", fz.v);
   }
 
-  nlohmann::json rows = nlohmann::json::array();
-  for (const LevelAccuracy& a : table) {
-    rows.push_back({{"level", a.level},
-                    {"dim", a.dim},
-                    {"rms_v_error", a.rms_v},
-                    {"max_v_error", a.max_v},
-                    {"lambda_error", a.lambda_error},
-                    {"mean_kl", a.mean_kl},
-                    {"nonpositive", a.nonpositive},
-                    {"floored", a.floored},
-                    {"completed", a.completed},
-                    {"method", a.method},
-                    {"iterations", a.iterations},
-                    {"cold_iterations", a.cold_iterations},
-                    {"seconds", a.seconds},
-                    {"cold_seconds", a.cold_seconds}});
-  }
+  const nlohmann::json rows = to_json(table);
   const Eigen::VectorXd v = value_from_desirability(exact.z);
   nlohmann::json summary = {{"command", "plan"},
                             {"h", task.h},

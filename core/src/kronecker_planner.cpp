@@ -10,25 +10,10 @@
 
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/parallel.hpp"
+#include "plan_assembly.hpp"
 
 namespace dwplan {
 namespace {
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-int severity(EigenStatus s) {
-  switch (s) {
-    case EigenStatus::converged:
-      return 0;
-    case EigenStatus::not_converged:
-      return 1;
-    case EigenStatus::numerical_issue:
-      return 2;
-  }
-  return 2;
-}
 
 // Stored densely when more than this fraction of the entries is nonzero.
 constexpr double kDenseFraction = 0.3;
@@ -273,7 +258,7 @@ PlanResult plan_kronecker(const TransitionMatrix& P_bar, const DiffusionWaveletT
                                                          P_tilde, tree_tilde.scaling_functions(j),
                                                          weights, options.threads);
     }
-    out.compress_seconds = seconds_since(t_compress);
+    out.compress_seconds = detail::seconds_since(t_compress);
     result.compress_seconds += out.compress_seconds;
 
     Eigen::VectorXd start = j == J ? Eigen::VectorXd::Ones(out.dim)
@@ -298,7 +283,7 @@ PlanResult plan_kronecker(const TransitionMatrix& P_bar, const DiffusionWaveletT
       solved = options.solver == LevelSolver::power ? power_iteration(*op, eo)
                                                     : arnoldi_spectra(*op, eo);
     }
-    result.solve_seconds += seconds_since(t_solve);
+    result.solve_seconds += detail::seconds_since(t_solve);
     out.status = solved.status;
     out.message = solved.message;
     out.lambda = solved.lambda;
@@ -317,37 +302,21 @@ PlanResult plan_kronecker(const TransitionMatrix& P_bar, const DiffusionWaveletT
     out.w = w;
     w_next = w;
   }
-  result.status = EigenStatus::converged;
-  for (int j = J; j >= l; --j) {
-    const PlannerLevel& lv = result.levels[j - l];
-    if (severity(lv.status) > severity(result.status)) result.status = lv.status;
-    if (lv.status != EigenStatus::converged && result.message.empty()) {
-      std::ostringstream m;
-      m << "level " << j << " (" << lv.method << "): " << to_string(lv.status) << ": "
-        << lv.message;
-      result.message = m.str();
-    }
-  }
+  detail::summarize_level_statuses(result);
 
   const auto t_unpack = std::chrono::steady_clock::now();
   const PlannerLevel& finest = result.levels[0];
   result.lambda = finest.lambda;
   Eigen::VectorXd z_raw =
       kronecker_apply(kronecker_basis(tree_bar, tree_tilde, l), finest.w, options.threads);
-  if (!z_raw.allFinite() || !(z_raw.cwiseAbs().maxCoeff() > 0) ||
-      !((z_raw.sum() < 0 ? -z_raw : z_raw).maxCoeff() > 0)) {
-    z_raw = Eigen::VectorXd::Ones(N);
-    result.status = EigenStatus::numerical_issue;
-    result.message += result.message.empty() ? "" : "; ";
-    result.message += "unpacked desirability unusable, replaced by 1";
-  }
+  z_raw = detail::usable_desirability(std::move(z_raw), result);
   FlooredDesirability fd = floor_desirability(z_raw, options.z_floor);
   result.z = std::move(fd.z);
   result.v = std::move(fd.v);
   result.nonpositive = fd.nonpositive;
   result.floored = fd.floored;
-  result.unpack_seconds = seconds_since(t_unpack);
-  result.seconds = seconds_since(t_start);
+  result.unpack_seconds = detail::seconds_since(t_unpack);
+  result.seconds = detail::seconds_since(t_start);
   return result;
 }
 

@@ -10,27 +10,9 @@
 #include "dwplan/error.hpp"
 #include "dwplan/linear_operator.hpp"
 #include "dwplan/planning_metrics.hpp"
+#include "plan_assembly.hpp"
 
 namespace dwplan {
-namespace {
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-int severity(EigenStatus s) {
-  switch (s) {
-    case EigenStatus::converged:
-      return 0;
-    case EigenStatus::not_converged:
-      return 1;
-    case EigenStatus::numerical_issue:
-      return 2;
-  }
-  return 2;
-}
-
-}  // namespace
 
 const char* to_string(LevelSolver solver) {
   return solver == LevelSolver::power ? "power" : "arnoldi";
@@ -132,7 +114,7 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
       }
     };
     maybe_densify(0);
-    result.levels[0].compress_seconds = seconds_since(t0);
+    result.levels[0].compress_seconds = detail::seconds_since(t0);
     for (int j = l; j < J; ++j) {
       t0 = std::chrono::steady_clock::now();
       const SparseMatrixD& B = tree.basis_change(j);
@@ -146,10 +128,10 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
         M[k] = current;
       }
       maybe_densify(k);
-      result.levels[k].compress_seconds = seconds_since(t0);
+      result.levels[k].compress_seconds = detail::seconds_since(t0);
     }
   }
-  result.compress_seconds = seconds_since(t_compress);
+  result.compress_seconds = detail::seconds_since(t_compress);
 
   // Coarse to fine (Alg. 2 lines 5–9).
   const auto t_solve = std::chrono::steady_clock::now();
@@ -222,32 +204,15 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
     w_next = w;
   }
   // Worst status over the levels; message of the first (coarsest) non-converged one.
-  result.status = EigenStatus::converged;
-  for (int j = J; j >= l; --j) {
-    const PlannerLevel& lv = result.levels[j - l];
-    if (severity(lv.status) > severity(result.status)) result.status = lv.status;
-    if (lv.status != EigenStatus::converged && result.message.empty()) {
-      std::ostringstream m;
-      m << "level " << j << " (" << lv.method << "): " << to_string(lv.status) << ": "
-        << lv.message;
-      result.message = m.str();
-    }
-  }
-  result.solve_seconds = seconds_since(t_solve);
+  detail::summarize_level_statuses(result);
+  result.solve_seconds = detail::seconds_since(t_solve);
 
   // ẑ_l = Φ_l w_l (Alg. 2 line 10) and the floor policy.
   const auto t_unpack = std::chrono::steady_clock::now();
   const PlannerLevel& finest = result.levels[0];
   result.lambda = finest.lambda;
   Eigen::VectorXd z_raw = unpack_to_states(tree, l, finest.w);
-  if (!z_raw.allFinite() || !(z_raw.cwiseAbs().maxCoeff() > 0) ||
-      !((z_raw.sum() < 0 ? -z_raw : z_raw).maxCoeff() > 0)) {
-    // No usable vector (a failed solve): fall back to the uniform desirability, flagged.
-    z_raw = Eigen::VectorXd::Ones(P.rows());
-    result.status = EigenStatus::numerical_issue;
-    result.message += result.message.empty() ? "" : "; ";
-    result.message += "unpacked desirability unusable, replaced by 1";
-  }
+  z_raw = detail::usable_desirability(std::move(z_raw), result);
   const Eigen::VectorXd q_weights = task.weights();
   FlooredDesirability fd =
       apply_nonpositive_policy(options.nonpositive_policy, P, q_weights,
@@ -257,8 +222,8 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
   result.nonpositive = fd.nonpositive;
   result.floored = fd.floored;
   result.completed = fd.completed;
-  result.unpack_seconds = seconds_since(t_unpack);
-  result.seconds = seconds_since(t_start);
+  result.unpack_seconds = detail::seconds_since(t_unpack);
+  result.seconds = detail::seconds_since(t_start);
   return result;
 }
 
