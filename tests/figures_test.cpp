@@ -26,9 +26,13 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A fresh scratch directory per test under the build tree.
+// A fresh scratch directory per test under the build tree, named by the running test as well:
+// ctest runs the tests of this binary in parallel, and two tests sharing a directory would
+// remove each other's files.
 fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::path(DWPLAN_BINARY_DIR) / "figures_test_work" / name;
+  const auto* test = ::testing::UnitTest::GetInstance()->current_test_info();
+  const fs::path dir = fs::path(DWPLAN_BINARY_DIR) / "figures_test_work" /
+                       (std::string(test->test_suite_name()) + "." + test->name()) / name;
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
