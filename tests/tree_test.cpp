@@ -4,6 +4,7 @@
 #include <Eigen/Dense>
 #include <Eigen/SparseCore>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -183,6 +184,90 @@ TEST(DiffusionWaveletTree, StopsAtMaxLevelsAndStopDim) {
   EXPECT_LE(b.dim(b.levels()), 10);
   EXPECT_GT(b.dim(b.levels() - 1), 10);
   EXPECT_EQ(b.summary().stop_reason, "stop_dim");
+}
+
+// Chains with several closed classes: T^{2^j} tends to a rank-(number of classes) operator, and
+// the compressed powers must neither collapse below that rank nor grow without bound.
+TransitionMatrix rewire(const TransitionMatrix& P,
+                        const std::function<bool(Eigen::Index, Eigen::Index)>& keep,
+                        const std::vector<Eigen::Index>& absorbing) {
+  std::vector<Eigen::Triplet<double>> trip;
+  for (Eigen::Index n = 0; n < P.rows(); ++n) {
+    if (std::find(absorbing.begin(), absorbing.end(), n) != absorbing.end()) {
+      trip.emplace_back(n, n, 1.0);
+      continue;
+    }
+    double sum = 0;
+    for (TransitionMatrix::InnerIterator it(P, n); it; ++it)
+      if (keep(n, it.col())) sum += it.value();
+    for (TransitionMatrix::InnerIterator it(P, n); it; ++it)
+      if (keep(n, it.col())) trip.emplace_back(n, it.col(), it.value() / sum);
+  }
+  TransitionMatrix Q(P.rows(), P.cols());
+  Q.setFromTriplets(trip.begin(), trip.end());
+  Q.makeCompressed();
+  return Q;
+}
+
+// T^{2^40} = (Pᵀ)^{2^40} by dense squarings (the limit for these small chains).
+Eigen::MatrixXd dense_power_limit(const TransitionMatrix& P) {
+  Eigen::MatrixXd T = Eigen::MatrixXd(P).transpose();
+  for (int k = 0; k < 40; ++k) T = (T * T).eval();
+  return T;
+}
+
+TEST(DiffusionWaveletTree, ClosedClassesStopStationaryAtOneFunctionPerClass) {
+  // Three disconnected walks of 20 states: T^∞ is the projection on the three stationary laws.
+  const Eigen::MatrixXd X = grid_1d(60, 59.0);
+  const TransitionMatrix P = rewire(
+      gaussian_chain(X, 1.5), [](Eigen::Index n, Eigen::Index m) { return n / 20 == m / 20; }, {});
+  TreeOptions opt;
+  opt.max_levels = 64;
+  for (const double eps : {1e-3, 1e-6}) {
+    opt.precision = eps;
+    const DiffusionWaveletTree tree = DiffusionWaveletTree::build(P, opt, &X);
+    EXPECT_EQ(tree.summary().stop_reason, "stationary") << eps;
+    const int J = tree.levels();
+    EXPECT_EQ(tree.dim(J), 3) << eps;
+    // Φ_J spans the range of T^∞ (the three stationary laws), computed by dense squarings.
+    const Eigen::MatrixXd phi = Eigen::MatrixXd(tree.scaling_functions(J));
+    const Eigen::MatrixXd limit = dense_power_limit(P);
+    const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(limit);
+    ASSERT_EQ(qr.rank(), 3);
+    const Eigen::MatrixXd U = Eigen::MatrixXd(qr.householderQ()).leftCols(3);
+    const double outside = (phi - U * (U.transpose() * phi)).norm();
+    EXPECT_LT(outside, 10 * eps) << eps;
+  }
+}
+
+TEST(DiffusionWaveletTree, AbsorbingEndsNeverCollapseOrBlowUp) {
+  // A walk whose two end states absorb: T^∞ has rank 2 and ‖T^k‖_2 ≤ sqrt(|X|). The compressed
+  // eigenvalues drift above 1 and the squarings amplify it; the tree stops ("operator_growth")
+  // instead of keeping levels whose operator norm explodes and whose rank collapses to 1.
+  const Eigen::MatrixXd X = grid_1d(60, 59.0);
+  const TransitionMatrix P =
+      rewire(gaussian_chain(X, 1.5), [](Eigen::Index, Eigen::Index) { return true; }, {0, 59});
+  TreeOptions opt;
+  opt.max_levels = 64;
+  for (const double eps : {1e-2, 1e-3, 1e-4}) {
+    opt.precision = eps;
+    const DiffusionWaveletTree tree = DiffusionWaveletTree::build(P, opt, &X);
+    EXPECT_EQ(tree.summary().stop_reason, "operator_growth") << eps;
+    EXPECT_GE(tree.dim(tree.levels()), 2) << eps;
+    // The coarsest functions still contain the range of T^∞ (the two absorption laws' span).
+    const Eigen::MatrixXd phi = Eigen::MatrixXd(tree.scaling_functions(tree.levels()));
+    const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(dense_power_limit(P));
+    ASSERT_EQ(qr.rank(), 2);
+    const Eigen::MatrixXd U = Eigen::MatrixXd(qr.householderQ()).leftCols(2);
+    const Eigen::MatrixXd missed = U - phi * (phi.transpose() * U);
+    EXPECT_LT(missed.norm(), 10 * eps) << eps;
+    for (int j = 0; j <= tree.levels(); ++j) {
+      const double norm = tree.operator_at(j).norm();
+      EXPECT_TRUE(std::isfinite(norm)) << eps << " level " << j;
+      EXPECT_LE(norm, std::sqrt(static_cast<double>(tree.dim(j)) * 60.0) * (1 + 1e-6))
+          << eps << " level " << j;
+    }
+  }
 }
 
 TEST(DiffusionWaveletTree, UnpackedBasesAreProducts) {

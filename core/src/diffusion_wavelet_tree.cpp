@@ -196,6 +196,27 @@ DiffusionWaveletTree DiffusionWaveletTree::build(const TransitionMatrix& P,
     const double cut = drop * max_abs(Tn);
     if (cut > 0) Tn.prune([&](Eigen::Index, Eigen::Index, double v) { return std::abs(v) >= cut; });
     Tn.makeCompressed();
+    // Two stopping rules beyond Algorithm 1's (J, StopFcns), checked before level j+1 is kept
+    // (see TreeSummary::stop_reason):
+    //  - "operator_growth": exact compressed powers obey ‖Φᵀ T^k Φ‖_F ≤ sqrt(rank) ‖T^k‖_2 ≤
+    //    sqrt(|X_{j+1}| |X|) (T = Pᵀ: ‖T^k‖_1 = 1, ‖T^k‖_∞ ≤ |X|). Beyond it the per-level
+    //    compression error has been amplified by the squarings (a compressed eigenvalue a little
+    //    above 1 grows like (1 + δ)^{2^j}), and every deeper level would be meaningless.
+    //  - "stationary": no compression at this level and T_j² = T_j to precision: T_j is (to ε) a
+    //    projection on its invariant space (e.g. one function per closed class of the chain), so
+    //    every deeper level would repeat this one while its rounding errors grow.
+    const double next_norm = Tn.norm();
+    const double growth_bound =
+        std::sqrt(static_cast<double>(s.next_dim) * static_cast<double>(N)) * (1 + 1e-6);
+    if (!std::isfinite(next_norm) || next_norm > growth_bound) {
+      tree.summary_.stop_reason = "operator_growth";
+      break;
+    }
+    if (s.identity_basis && j >= 1 &&
+        SparseMatrixD(Tn - Tj).norm() <= options.precision * Tj.norm()) {
+      tree.summary_.stop_reason = "stationary";
+      break;
+    }
     SparseMatrixD Phi =
         kernels::parallel_product(tree.scaling_[j], B, options.threads, kUnpackedDrop);
     s.operator_seconds = seconds_since(t0);

@@ -90,8 +90,13 @@ struct TreeLevelSummary {
 struct TreeSummary {
   std::vector<TreeLevelSummary> levels;  ///< J + 1 entries
   std::string engine;                    ///< "gram-schmidt" or "spqr"
-  std::string stop_reason;               ///< "stop_dim" (dim V_J ≤ stop_dim) or "max_levels"
-  int threads = 0;                       ///< resolved thread count used
+  /// Why the tree has J levels: "stop_dim" (dim V_J ≤ stop_dim), "max_levels" (J =
+  /// max_levels), "stationary" (level J was not compressed and T_J² = T_J to the precision ε:
+  /// deeper levels would repeat it — e.g. a chain with several closed classes keeps one
+  /// function per class) or "operator_growth" (‖T_{J+1}‖_F would exceed its exact bound
+  /// sqrt(|X_{J+1}| |X|): compression errors amplified by the squarings; level J+1 is dropped).
+  std::string stop_reason;
+  int threads = 0;  ///< resolved thread count used
   double precision = 0, drop_threshold = 0;
   double max_precision_error = 0;       ///< max over levels of `precision`
   double max_orthonormality_error = 0;  ///< max over levels and all orthonormality figures
