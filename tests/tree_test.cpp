@@ -439,6 +439,64 @@ TEST(SparseQr, ParallelProductMatchesSerial) {
   EXPECT_LE((Eigen::MatrixXd(serial) - Eigen::MatrixXd(par)).cwiseAbs().maxCoeff(), 0.0);
 }
 
+TEST(SparseQr, StopRankStopsExactlyWhenTheRankIsReached) {
+  const SparseMatrixD A = low_rank_sparse(200, 300, 50, 31);
+  Eigen::MatrixXd X(300, 1);
+  for (int i = 0; i < 300; ++i) X(i, 0) = i;
+  for (const std::int64_t block : {16, 1024}) {
+    kernels::SparseQrOptions o;
+    o.tolerance = 1e-9;
+    o.block_size = block;
+    const kernels::SparseQrResult full = kernels::blocked_sparse_qr(A, X, o);
+    ASSERT_EQ(full.Q.cols(), 50) << block;
+    EXPECT_FALSE(full.stopped);
+    o.stop_rank = 50;
+    const kernels::SparseQrResult reached = kernels::blocked_sparse_qr(A, X, o);
+    EXPECT_TRUE(reached.stopped) << block;
+    EXPECT_EQ(reached.Q.cols(), 0) << block;
+    o.stop_rank = 51;
+    const kernels::SparseQrResult short_of = kernels::blocked_sparse_qr(A, X, o);
+    EXPECT_FALSE(short_of.stopped) << block;
+    EXPECT_EQ((Eigen::MatrixXd(short_of.Q) - Eigen::MatrixXd(full.Q)).cwiseAbs().maxCoeff(), 0.0)
+        << block;
+  }
+}
+
+TEST(SparseQr, DenseKernelsMatchTheSparseDefinitions) {
+  // A full right-hand side / Q takes the dense paths: same results to rounding, and the same
+  // bits for 1 and 2 threads.
+  const SparseMatrixD A = Eigen::MatrixXd(Eigen::MatrixXd::Random(200, 300)).sparseView();
+  const Eigen::MatrixXd Bd = Eigen::MatrixXd::Random(300, 120);
+  const SparseMatrixD B = Bd.sparseView();
+  const SparseMatrixD one = kernels::parallel_product(A, B, 1);
+  const SparseMatrixD two = kernels::parallel_product(A, B, 2);
+  const Eigen::MatrixXd exact = Eigen::MatrixXd(A) * Bd;
+  EXPECT_LE((Eigen::MatrixXd(one) - exact).cwiseAbs().maxCoeff(),
+            1e-12 * exact.cwiseAbs().maxCoeff());
+  EXPECT_EQ((Eigen::MatrixXd(one) - Eigen::MatrixXd(two)).cwiseAbs().maxCoeff(), 0.0);
+
+  // A dense orthonormal Q (Householder of a random matrix) with a known defect added.
+  const Eigen::MatrixXd H =
+      Eigen::HouseholderQR<Eigen::MatrixXd>(Eigen::MatrixXd::Random(80, 30)).householderQ() *
+      Eigen::MatrixXd::Identity(80, 30);
+  Eigen::MatrixXd Hbad = H;
+  Hbad(3, 4) += 1e-7;
+  const SparseMatrixD Q = H.sparseView(), Qbad = Hbad.sparseView();
+  EXPECT_LT(kernels::orthonormality_error(Q, 2), 1e-14);
+  const double expected =
+      std::abs((Hbad.transpose() * Hbad - Eigen::MatrixXd::Identity(30, 30)).cwiseAbs().maxCoeff());
+  EXPECT_NEAR(kernels::orthonormality_error(Qbad, 2), expected, 1e-15);
+  const SparseMatrixD Ap = Eigen::MatrixXd::Random(80, 50).sparseView();
+  const Eigen::MatrixXd Apd(Ap);
+  const double span_expected = (Apd - H * (H.transpose() * Apd)).norm() / Apd.norm();
+  EXPECT_NEAR(kernels::span_error(Ap, Q, 1), span_expected, 1e-13);
+  EXPECT_EQ(kernels::span_error(Ap, Q, 1), kernels::span_error(Ap, Q, 2));
+  const SparseMatrixD W = kernels::orthogonal_complement(Q);
+  ASSERT_EQ(W.cols(), 50);
+  EXPECT_LT(kernels::orthonormality_error(W, 1), 1e-12);
+  EXPECT_LT(kernels::max_abs_cross(W, Q, 1), 1e-12);
+}
+
 // ---- Save / load ----------------------------------------------------------------------------
 
 class TreeIoTest : public ::testing::Test {

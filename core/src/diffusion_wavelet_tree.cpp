@@ -167,8 +167,13 @@ DiffusionWaveletTree DiffusionWaveletTree::build(const TransitionMatrix& P,
     qo.drop_threshold = drop;
     qo.block_size = options.block_size;
     qo.threads = options.threads;
+    // The identity replaces any result of rank ≥ ratio·|X_j|, so the QR may stop once it has
+    // found that many directions (saves most of the work at the near-full-rank fine levels).
+    qo.stop_rank =
+        static_cast<std::int64_t>(std::ceil(options.identity_rank_ratio * static_cast<double>(nj)));
     kernels::SparseQrResult qr = kernels::blocked_sparse_qr(Tj, X, qo);
-    if (static_cast<double>(qr.Q.cols()) >= options.identity_rank_ratio * static_cast<double>(nj)) {
+    if (qr.stopped ||
+        static_cast<double>(qr.Q.cols()) >= options.identity_rank_ratio * static_cast<double>(nj)) {
       // (Almost) no compression at this level: keep V_{j+1} = V_j with the identity, the most
       // local orthonormal basis (exact; avoids the Gram–Schmidt fill of a near-full-rank T_j).
       qr.Q.resize(nj, nj);

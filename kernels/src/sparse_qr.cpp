@@ -463,6 +463,68 @@ SpMat assemble(const std::vector<const SVec*>& vecs, Index m) {
   return Q;
 }
 
+// ---------------------------------------------------------------------------------------------
+// Dense paths for the fine levels, where [Φ_{j+1}]_{Φ_j} fills in (often > 50 % at the fractal's
+// levels 2–3): there, sparse–sparse products with dense results cost 5–10× more than dense
+// BLAS-3/2 kernels on the same numbers. Used only when Q is at least kDenseShare full and the
+// dense copies stay below kDenseMaxEntries doubles; Eigen runs them single-threaded (no OpenMP
+// on our targets), so the results do not depend on the thread count either.
+constexpr double kDenseShare = 0.1;
+constexpr Index kDenseMaxEntries = Index{1} << 26;  // 512 MiB per dense copy
+
+bool worth_dense(const SpMat& Q, Index extra_cols = 0, double min_share = kDenseShare) {
+  const Index m = Q.rows(), r = Q.cols();
+  if (m == 0 || r == 0) return false;
+  const double share = static_cast<double>(Q.nonZeros()) / (static_cast<double>(m) * r);
+  return share >= min_share && m * std::max(r, extra_cols) <= kDenseMaxEntries;
+}
+
+/// Products A·B whose factors are both at least this full are multiplied as dense GEMMs per
+/// column chunk (measured on 2,500 × 1,491 factors 54 % full: 0.85 s against 3.7 s for Eigen's
+/// sparse product; sparse × dense alone was no faster, so a sparse A keeps the sparse product).
+constexpr double kDenseProductShare = 0.25;
+
+/// Pivoted Gram–Schmidt over the columns e_k of the identity against a dense orthonormal Q, the
+/// same rule as the sparse path (largest remaining norm first, ties: lowest k; two passes;
+/// accept while ‖r‖ ≥ 1e-8; entries below kRoundoffDrop dropped), with dense kernels.
+SpMat dense_orthogonal_complement(const SpMat& Q) {
+  const Index m = Q.rows(), r = Q.cols(), want = m - r;
+  const Eigen::MatrixXd Qd(Q);
+  Eigen::MatrixXd W(m, want);
+  Eigen::VectorXd remaining = Eigen::VectorXd::Ones(m) - Qd.rowwise().squaredNorm();
+  std::vector<char> used(m, 0);
+  Eigen::VectorXd v(m), c(r);
+  Index found = 0;
+  while (found < want) {
+    Index k = -1;
+    for (Index i = 0; i < m; ++i)
+      if (!used[i] && (k < 0 || remaining[i] > remaining[k])) k = i;
+    if (k < 0 || remaining[k] < 1e-16) break;
+    used[k] = 1;
+    // r = e_k − Q Qᵀ e_k − W Wᵀ e_k (Qᵀ e_k is row k), then once more against both.
+    v.noalias() = -Qd * Qd.row(k).transpose();
+    v[k] += 1;
+    if (found > 0) v.noalias() -= W.leftCols(found) * W.leftCols(found).row(k).transpose();
+    c.noalias() = Qd.transpose() * v;
+    v.noalias() -= Qd * c;
+    if (found > 0) {
+      const Eigen::VectorXd d = W.leftCols(found).transpose() * v;
+      v.noalias() -= W.leftCols(found) * d;
+    }
+    const double rho = v.norm();
+    if (rho < 1e-8) continue;
+    v /= rho;
+    for (Index i = 0; i < m; ++i)
+      if (std::abs(v[i]) < kRoundoffDrop) v[i] = 0;
+    W.col(found) = v;
+    remaining -= v.cwiseAbs2();
+    ++found;
+  }
+  DWPLAN_DEMAND(found == want, "orthogonal_complement found " << found << " vectors, expected "
+                                                              << want << " (Q not orthonormal?)");
+  return W.sparseView(1.0, 0.0);
+}
+
 }  // namespace
 
 std::string to_string(QrEngineKind kind) {
@@ -558,10 +620,15 @@ SparseQrResult blocked_sparse_qr(const SpMat& A_in, const Eigen::MatrixXd& coord
 
   // 3. Bottom-up, nodes of one depth in parallel.
   tbb::enumerable_thread_specific<Workspace> workspaces;
+  Index accepted = 0;  // by the finished depths
   for (int depth = max_depth; depth >= 0; --depth) {
     std::vector<int> level;
     for (int id = 0; id < static_cast<int>(nodes.size()); ++id)
       if (nodes[id].depth == depth) level.push_back(id);
+    // A lone node (the root) may stop as soon as the total reaches stop_rank; nodes running
+    // side by side may not (the total would depend on their scheduling).
+    const Index node_cap =
+        options.stop_rank >= 1 && level.size() == 1 ? options.stop_rank - accepted : -1;
     parallel_for_chunks(static_cast<Index>(level.size()), 1, options.threads,
                         [&](Index b, Index e) {
                           Workspace& ws = workspaces.local();
@@ -578,12 +645,21 @@ SparseQrResult blocked_sparse_qr(const SpMat& A_in, const Eigen::MatrixXd& coord
                             }
                             prob.tolerance = options.tolerance;
                             prob.drop = options.drop_threshold;
+                            prob.max_accept = node_cap;
                             if (options.engine == QrEngineKind::kSpqr)
                               spqr_node(prob, ws, nd.out);
                             else
                               gram_schmidt_node(prob, local_of, owner, level[t], ws, nd.out);
                           }
                         });
+    for (int id : level) accepted += static_cast<Index>(nodes[id].out.vecs.size());
+    if (options.stop_rank >= 1) {
+      if (accepted >= options.stop_rank) {
+        result.stopped = true;
+        result.Q.resize(m, 0);
+        return result;
+      }
+    }
   }
 
   // 4. Assemble in post-order (leaves left to right, each separator after its children).
@@ -607,6 +683,7 @@ SpMat orthogonal_complement(const SpMat& Q_in) {
   DWPLAN_REQUIRE(r <= m,
                  "orthogonal_complement: Q is " << m << " x " << r << " (more columns than rows)");
   if (r == m) return SpMat(m, 0);
+  if (worth_dense(Q, m - r)) return dense_orthogonal_complement(Q);
   SpMat I(m, m);
   I.setIdentity();
   I.makeCompressed();
@@ -652,9 +729,20 @@ SpMat parallel_product(const SpMat& A, const SpMat& B, int threads, double prune
   const Index chunk = std::max<Index>(64, n / 64 + 1);
   const Index nchunks = (n + chunk - 1) / chunk;
   std::vector<SpMat> parts(nchunks);
+  const bool dense = worth_dense(A, 0, kDenseProductShare) &&
+                     worth_dense(B, 0, kDenseProductShare) && A.rows() * chunk <= kDenseMaxEntries;
+  const Eigen::MatrixXd Ad = dense ? Eigen::MatrixXd(A) : Eigen::MatrixXd();
   parallel_for_chunks(nchunks, 1, threads, [&](Index b, Index e) {
     for (Index c = b; c < e; ++c) {
       const Index j0 = c * chunk, j1 = std::min(n, j0 + chunk);
+      if (dense) {
+        const Eigen::MatrixXd Bc(B.middleCols(j0, j1 - j0));
+        const Eigen::MatrixXd Pd = Ad * Bc;
+        parts[c] = Pd.sparseView(1.0, 0.0);
+        if (prune_below > 0)
+          parts[c].prune([&](Index, Index, double v) { return std::abs(v) > prune_below; });
+        continue;
+      }
       SpMat Bc = B.middleCols(j0, j1 - j0);
       SpMat P = A * Bc;
       if (prune_below > 0)
@@ -679,6 +767,13 @@ SpMat parallel_product(const SpMat& A, const SpMat& B, int threads, double prune
 }
 
 double orthonormality_error(const SpMat& Q, int threads) {
+  if (worth_dense(Q)) {
+    const Eigen::MatrixXd Qd(Q);
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(Q.cols(), Q.cols());
+    G.selfadjointView<Eigen::Lower>().rankUpdate(Qd.transpose(), 1.0);  // QᵀQ, lower half
+    G.diagonal().array() -= 1.0;
+    return Eigen::MatrixXd(G.triangularView<Eigen::Lower>()).cwiseAbs().maxCoeff();
+  }
   const SpMat QtQ = parallel_product(SpMat(Q.transpose()), Q, threads);
   double err = 0;
   std::vector<char> diag_seen(Q.cols(), 0);
@@ -704,6 +799,25 @@ double max_abs_cross(const SpMat& A, const SpMat& B, int threads) {
 double span_error(const SpMat& A, const SpMat& Q, int threads) {
   const double normA = A.norm();
   if (normA == 0) return 0;
+  if (worth_dense(Q)) {
+    // R = A − Q (Qᵀ A) by column blocks of A in parallel; each block's ‖R‖² in a fixed slot and
+    // the slots summed in order (deterministic for any thread count).
+    const Eigen::MatrixXd Qd(Q);
+    const Index n = A.cols(), block = 256, blocks = (n + block - 1) / block;
+    std::vector<double> partial(blocks, 0.0);
+    parallel_for_chunks(blocks, 1, threads, [&](Index b, Index e) {
+      for (Index t = b; t < e; ++t) {
+        const Index j0 = t * block, w = std::min(block, n - j0);
+        Eigen::MatrixXd R = Eigen::MatrixXd(A.middleCols(j0, w));
+        const Eigen::MatrixXd C = Qd.transpose() * R;
+        R.noalias() -= Qd * C;
+        partial[t] = R.squaredNorm();
+      }
+    });
+    double sum = 0;
+    for (double x : partial) sum += x;
+    return std::sqrt(sum) / normA;
+  }
   const SpMat QtA = parallel_product(SpMat(Q.transpose()), A, threads);
   const SpMat QQtA = parallel_product(Q, QtA, threads);
   const SpMat R = A - QQtA;

@@ -49,6 +49,11 @@ struct SparseQrOptions {
   double drop_threshold = 0;       ///< relative, [0, 1e-2) (see kGramSchmidt above)
   std::int64_t block_size = 1024;  ///< columns per leaf (≥ 16)
   int threads = 0;                 ///< 0 = all cores
+  /// ≥ 1: stop as soon as the nodes finished so far (checked after each depth of the k-d tree,
+  /// bottom-up, so the decision does not depend on scheduling) have accepted at least this many
+  /// vectors; the result then has `stopped = true` and an empty Q. For callers that replace a
+  /// near-full-rank result anyway (the tree's identity_rank_ratio). −1: never.
+  std::int64_t stop_rank = -1;
 };
 
 struct SparseQrResult {
@@ -56,7 +61,8 @@ struct SparseQrResult {
   std::vector<std::int64_t> pivots;  ///< column of A each Q column came from (−1: unknown)
   std::int64_t blocks = 0;           ///< leaves of the k-d tree
   std::int64_t separator_columns = 0;
-  int depth = 0;  ///< k-d tree depth
+  int depth = 0;         ///< k-d tree depth
+  bool stopped = false;  ///< stop_rank was reached: Q is empty (m × 0), pivots too
 };
 
 /// Blocked QR of A (m × n, column-major). `coordinates` is n × d (d ≥ 1), one row per column of A.
@@ -71,7 +77,9 @@ SparseQrResult blocked_sparse_qr(const Eigen::SparseMatrix<double>& A,
 /// are accepted. Entries below 1e-14 are dropped. Sequential (parallelism is across levels).
 Eigen::SparseMatrix<double> orthogonal_complement(const Eigen::SparseMatrix<double>& Q);
 
-/// ‖QᵀQ − I‖_max for a sparse Q (threads: 0 = all cores). Deterministic.
+/// ‖QᵀQ − I‖_max for a sparse Q (threads: 0 = all cores). Deterministic. This, span_error and
+/// orthogonal_complement switch to dense kernels when Q is at least 10 % full (and a dense copy
+/// fits in 512 MiB): same definitions, far faster on the filled-in fine levels.
 double orthonormality_error(const Eigen::SparseMatrix<double>& Q, int threads = 0);
 /// ‖AᵀB‖_max.
 double max_abs_cross(const Eigen::SparseMatrix<double>& A, const Eigen::SparseMatrix<double>& B,
@@ -81,7 +89,10 @@ double span_error(const Eigen::SparseMatrix<double>& A, const Eigen::SparseMatri
                   int threads = 0);
 
 /// C = A·B computed by column chunks in parallel, entries with |c| ≤ prune_below dropped.
-/// Bit-identical to the serial product for any thread count.
+/// When A and B are both at least 25 % full (the fine tree levels' basis changes), each chunk
+/// is a dense GEMM (same numbers, another summation order: equal to Eigen's serial sparse
+/// product to rounding); otherwise Eigen's sparse product, bit-identical to the serial one.
+/// Either way the result is bit-identical for any thread count.
 Eigen::SparseMatrix<double> parallel_product(const Eigen::SparseMatrix<double>& A,
                                              const Eigen::SparseMatrix<double>& B, int threads,
                                              double prune_below = 0);
