@@ -92,7 +92,9 @@ json compute(const Case& c) {
   const ChainOptions chain_options;  // h = 0.01, r = 3, importance weights
   const MarkovChain chain = build_markov_chain(c.states, dynamics, c.world.get(), chain_options);
   const Eigen::MatrixXd X = c.states;
-  const DiffusionWaveletTree tree = DiffusionWaveletTree::build(chain.P, TreeOptions{}, &X);
+  TreeOptions tree_options;  // the defaults (ε = 1e-6); without wavelets, which the global
+  tree_options.compute_wavelets = false;  // planner never reads (they do not change Φ_j)
+  const DiffusionWaveletTree tree = DiffusionWaveletTree::build(chain.P, tree_options, &X);
 
   Task task;
   task.q = c.q;
