@@ -109,7 +109,8 @@ dwplan_add_component(dwplan_control
 dwplan_add_component(dwplan_kronecker
   SOURCES core/src/kronecker_operator.cpp core/src/kronecker_planner.cpp
           core/src/reduced_quadrotor.cpp core/src/quadrotor.cpp
-  DEPENDS dwplan_planning dwplan_tree dwplan_chain)
+          core/src/quadrotor_outer_loop.cpp core/src/quadrotor_tasks.cpp
+  DEPENDS dwplan_planning dwplan_tree dwplan_chain dwplan_control)
 
 add_library(dwplan INTERFACE)
 add_library(dwplan::dwplan ALIAS dwplan)

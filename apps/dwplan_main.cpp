@@ -13,6 +13,7 @@ void add_chain_command(CLI::App& app);
 void add_tree_command(CLI::App& app);
 void add_plan_command(CLI::App& app);
 void add_fractal_command(CLI::App& app);
+void add_quadrotor_command(CLI::App& app);
 }  // namespace dwplan::cli
 
 int main(int argc, char** argv) {
@@ -23,6 +24,7 @@ int main(int argc, char** argv) {
   dwplan::cli::add_tree_command(app);
   dwplan::cli::add_plan_command(app);
   dwplan::cli::add_fractal_command(app);
+  dwplan::cli::add_quadrotor_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -59,6 +59,11 @@ dwplan_add_test(control_tests
   SOURCES control_test.cpp closed_loop_test.cpp
   LIBS dwplan_control dwplan_planning)
 
+# The quadrotor's outer loop on the Kronecker chain and its 12-D closed loop (issue 6).
+dwplan_add_test(quadrotor_loop_tests
+  SOURCES quadrotor_closed_loop_test.cpp
+  LIBS dwplan_kronecker)
+
 # The command-line tool, run as a user would (exit codes, messages, output files).
 add_test(NAME cli_tests
          COMMAND ${CMAKE_COMMAND} -DDWPLAN=$<TARGET_FILE:dwplan_cli>
