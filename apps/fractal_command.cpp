@@ -13,7 +13,8 @@
 //              occupancy d^{π*} and on the rooms on the way to the goal  (phase iv, Fig. 5)
 //   control    closed loop on the SDE with receding-horizon control (Proposition 1) from the
 //              start room to the goal, `runs` seeded runs per policy: full resolution, global
-//              level l, global + local re-planned every k_LP steps        (phase v)
+//              level l, global + local (stationary refinement once, then the Bellman region
+//              re-planned every k_LP steps)                              (phase v)
 //   figures    PNG/SVG/PDF figures (fractal_figures.hpp)
 //   summary    DIR/values.csv, then DIR/summary.json last (its presence marks a finished run)
 #include <unistd.h>
@@ -46,6 +47,7 @@
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/planning_metrics.hpp"
 #include "dwplan/task.hpp"
+#include "dwplan/tree_io.hpp"
 #include "fractal_config.hpp"
 #include "fractal_figures.hpp"
 #include "plot_canvas.hpp"
@@ -56,10 +58,19 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Reusing the diffusion wavelet tree across runs (the depth-2 tree takes 70–110 s): --tree FILE
+// loads a tree saved by --save-tree (or by `dwplan tree`) instead of building it; load_tree checks
+// the chain's fingerprint, and the tree's ε and QR engine must equal the run's.
+struct TreeFiles {
+  std::string load;  // --tree
+  std::string save;  // --save-tree
+};
+
 // Everything the stages produce, in stage order.
 struct FractalRun {
   FractalConfig config;
   CommonOptions common;
+  TreeFiles tree_files;
   std::unique_ptr<OutputDirectory> out;
   nlohmann::json timings = nlohmann::json::object();
 
@@ -136,8 +147,20 @@ void build_tree(FractalRun& run) {
   o.precision = run.config.eps;
   o.engine = kernels::qr_engine_from_string(run.config.engine);
   o.threads = run.common.threads;
-  const Eigen::MatrixXd coordinates = run.chain.states;
-  run.tree = DiffusionWaveletTree::build(run.chain.P, o, &coordinates);
+  if (!run.tree_files.load.empty()) {
+    const std::string& path = run.tree_files.load;
+    run.tree = load_tree_for(path, run.chain.P);  // InputError: missing, corrupt, other chain
+    const TreeOptions& t = run.tree.options();
+    DWPLAN_REQUIRE(t.precision == o.precision && t.engine == o.engine,
+                   "--tree " << path << ": the tree was built with eps " << t.precision
+                             << " and engine " << kernels::to_string(t.engine)
+                             << ", this run asks for eps " << o.precision << " and engine "
+                             << kernels::to_string(o.engine));
+  } else {
+    const Eigen::MatrixXd coordinates = run.chain.states;
+    run.tree = DiffusionWaveletTree::build(run.chain.P, o, &coordinates);
+  }
+  if (!run.tree_files.save.empty()) save_tree(run.tree, run.tree_files.save);
 
   const int J = run.tree.levels();
   DWPLAN_REQUIRE(run.config.level <= J, "level = " << run.config.level
@@ -249,8 +272,13 @@ void plan_local(FractalRun& run) {
     if (std::find(run.path_rooms.begin(), run.path_rooms.end(), w.room[n]) != run.path_rooms.end())
       on_the_way[n] = 1;
 
-  // Both local methods from the same state: the paper's Algorithm 3 (augmented wavelets) and the
-  // Bellman region; the latter drives the "global + local" closed loop.
+  // The path rooms the robot reaches within k_LP: those holding >= 1 % of the occupancy of the
+  // unrefined global plan (the paper's Fig. 5 highlights such a room).
+  Eigen::VectorXd next_on_the_way = Eigen::VectorXd::Zero(on_the_way.size());
+
+  // Three local plans from the same state: the paper's Algorithm 3 (augmented wavelets), the
+  // Bellman region on the global plan, and the Bellman region after the stationary refinement
+  // (LocalPlanOptions::stationary_share); the last drives the "global + local" closed loop.
   const auto report = [&](const LocalPlanner& planner, const LocalPlanResult& r) {
     const Eigen::VectorXd v_after = value_from_desirability(r.solution.z);
     const Eigen::VectorXd occupancy = r.occupancy.cwiseMax(0.0);
@@ -276,6 +304,13 @@ void plan_local(FractalRun& run) {
         {"lambda", r.solution.lambda},
         {"occupancy_weighted_error", errors(occupancy)},
         {"on_the_way_error", errors(on_the_way)},
+        {"next_on_the_way_error", errors(next_on_the_way)},
+        {"stationary_states", static_cast<std::int64_t>(planner.stationary_states().size())},
+        {"added_share",
+         static_cast<double>(r.region_states +
+                             static_cast<std::int64_t>(planner.stationary_states().size())) /
+             static_cast<double>(run.chain.states.rows())},
+        {"global_lambda", planner.global_lambda()},
         {"rms_v_error_before", value_errors(run.v, v_before).rms},
         {"rms_v_error_after", value_errors(run.v, v_after).rms},
         {"seconds", r.seconds},
@@ -283,7 +318,20 @@ void plan_local(FractalRun& run) {
   };
   const LocalPlanner augmented(run.tree, run.chain.P, run.task, run.plan_l, lo);
   const LocalPlanResult ra = augmented.plan(p_passive, /*full_reference=*/true);
+  {
+    std::vector<double> room_mass(static_cast<std::size_t>(w.room_count()), 0.0);
+    const Eigen::VectorXd d = ra.occupancy.cwiseMax(0.0);
+    for (Eigen::Index n = 0; n < d.size(); ++n)
+      room_mass[static_cast<std::size_t>(w.room[n])] += d[n];
+    for (Eigen::Index n = 0; n < d.size(); ++n)
+      if (on_the_way[n] > 0 && room_mass[static_cast<std::size_t>(w.room[n])] >= 0.01 * d.sum())
+        next_on_the_way[n] = 1;
+  }
   lo.method = LocalMethod::bellman_region;
+  lo.max_region_share = run.config.region_share;
+  const LocalPlanner region(run.tree, run.chain.P, run.task, run.plan_l, lo);
+  const LocalPlanResult rr = region.plan(p_passive);
+  lo.stationary_share = run.config.stationary_share;
   run.local = std::make_unique<LocalPlanner>(run.tree, run.chain.P, run.task, run.plan_l, lo);
   run.local_start = run.local->plan(p_passive, /*full_reference=*/true);
   run.error_before = offset_error(run.v, v_before);
@@ -297,8 +345,21 @@ void plan_local(FractalRun& run) {
                       {"candidate_wavelets", r.candidate_wavelets},
                       {"occupancy_l1_difference", r.occupancy_l1_difference},
                       {"rooms_on_the_way", run.path_rooms},
+                      {"next_rooms_on_the_way_rule", "rooms on the way holding >= 1 % of d"},
                       {"augmented_wavelets", report(augmented, ra)},
-                      {"bellman_region", report(*run.local, r)}};
+                      {"bellman_region", report(region, rr)},
+                      {"stationary_refined_region", report(*run.local, r)}};
+  const AugmentedSolution& ref = run.local->refinement();
+  run.local_report["stationary_refinement"] = {
+      {"share", run.config.stationary_share},
+      {"states", static_cast<std::int64_t>(run.local->stationary_states().size())},
+      {"status", to_string(ref.status)},
+      {"dim", ref.dim},
+      {"lambda", ref.lambda},
+      {"lambda_global", run.plan_l.lambda},
+      {"lambda_exact", run.exact.lambda},
+      {"rms_v_error", run.config.stationary_share > 0 ? value_errors(run.v, ref.v).rms : -1.0},
+      {"seconds", ref.form_seconds + ref.solve_seconds}};
 }
 
 // Phase (v): the closed loop from the start to the goal disk, per policy.
@@ -334,7 +395,7 @@ void run_closed_loop(FractalRun& run) {
   const std::vector<std::pair<std::string, PolicyFactory>> policies = {
       {"full resolution", fixed_policy(run.exact.z)},
       {"global level " + std::to_string(run.config.level), fixed_policy(run.plan_l.z)},
-      {"global + local", periodic_policy(replan, every)}};  // Bellman region
+      {"global + local", periodic_policy(replan, every)}};  // refined plan + Bellman region
   for (const auto& [name, factory] : policies)
     run.closed_loop.push_back(
         {name, simulator.run_many(x0, factory, task, run.config.runs, run.config.run_seed)});
@@ -537,6 +598,8 @@ nlohmann::json summary_json(const FractalRun& run) {
         {"max_orthonormality_error", ts.max_orthonormality_error},
         {"total_nnz", ts.total_nnz},
         {"seconds", ts.seconds},
+        {"loaded_from", run.tree_files.load.empty() ? nlohmann::json(nullptr)
+                                                    : nlohmann::json(run.tree_files.load)},
         {"room_level", run.room_level},
         {"group_level", run.group_level},
         {"localization", run.localization}}},
@@ -592,7 +655,7 @@ void print_report(const FractalRun& run) {
               << a.iterations << std::setw(9) << a.cold_iterations
               << (a.level == l ? "   <- global plan level l" : "") << "\n";
   }
-  for (const char* method : {"augmented_wavelets", "bellman_region"}) {
+  for (const char* method : {"augmented_wavelets", "bellman_region", "stationary_refined_region"}) {
     const nlohmann::json& lp = run.local_report[method];
     std::cout << std::setprecision(3) << "  local planning (" << method << "): +"
               << lp["wavelets_added"].get<std::int64_t>() << " wavelets, "
@@ -601,7 +664,9 @@ void print_report(const FractalRun& run) {
               << lp["occupancy_weighted_error"]["before"].get<double>() << " -> "
               << lp["occupancy_weighted_error"]["after"].get<double>() << ", rooms on the way "
               << lp["on_the_way_error"]["before"].get<double>() << " -> "
-              << lp["on_the_way_error"]["after"].get<double>() << "\n";
+              << lp["on_the_way_error"]["after"].get<double>() << " (next rooms "
+              << lp["next_on_the_way_error"]["before"].get<double>() << " -> "
+              << lp["next_on_the_way_error"]["after"].get<double>() << ")\n";
   }
   for (const FractalRun::PolicyRuns& p : run.closed_loop) {
     const ClosedLoopStats& st = p.result.stats;
@@ -615,10 +680,12 @@ void print_report(const FractalRun& run) {
             << " s\n";
 }
 
-void run_fractal(const CommonOptions& common, const FractalConfig& config) {
+void run_fractal(const CommonOptions& common, const FractalConfig& config,
+                 const TreeFiles& tree_files) {
   FractalRun run;
   run.config = config;
   run.common = common;
+  run.tree_files = tree_files;
   run.out = std::make_unique<OutputDirectory>(common.out);  // fail before the long stages
 
   // Weights: rough shares of the depth-2 run time (tree ≈ 70 s of ≈ 100 s).
@@ -638,6 +705,7 @@ void run_fractal(const CommonOptions& common, const FractalConfig& config) {
         [&] { build_chain(run); });
   std::ostringstream eps;
   eps << "diffusion wavelets, eps " << config.eps;
+  if (!tree_files.load.empty()) eps << " (loading " << tree_files.load << ")";
   stage(run, progress, "tree", eps.str(), [&] { build_tree(run); });
   stage(run, progress, "reference", "exact solution", [&] { solve_reference(run); });
   stage(run, progress, "plan", "levels " + std::to_string(run.tree.levels()) + " to 0",
@@ -663,7 +731,15 @@ void add_fractal_command(CLI::App& app) {
       "against the exact solution, figures (Figs. 2-4) and DIR/summary.json");
   add_common_options(*command, *common);
   auto binding = std::make_shared<FractalOptionBinding>(*command);
-  command->callback([common, binding] { run_fractal(*common, binding->resolve()); });
+  auto tree_files = std::make_shared<TreeFiles>();
+  command->add_option("--tree", tree_files->load,
+                      "Load the diffusion wavelet tree from FILE (written by --save-tree or "
+                      "`dwplan tree`) instead of building it; it must belong to this run's chain, "
+                      "eps and engine");
+  command->add_option("--save-tree", tree_files->save,
+                      "Also save the diffusion wavelet tree to FILE (for --tree)");
+  command->callback(
+      [common, binding, tree_files] { run_fractal(*common, binding->resolve(), *tree_files); });
 }
 
 }  // namespace dwplan::cli

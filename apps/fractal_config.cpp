@@ -172,6 +172,14 @@ const std::vector<Field>& fields() {
                                  "Levels of v_hat drawn beside v (comma-separated)", 4, {0, 40}));
     t.push_back(
         numeric_field("k_lp", &C::k_lp, "Local planning horizon k_LP (steps)", {1, 1 << 20}));
+    t.push_back(numeric_field("stationary_share", &C::stationary_share,
+                              "Local planning: share of the states re-solved where the optimal "
+                              "chain settles (0 = off)",
+                              {0, 0.5}));
+    t.push_back(numeric_field("region_share", &C::region_share,
+                              "Local planning: at most this share of the states in the robot's "
+                              "Bellman region",
+                              {0, 1, true, false}));
     t.push_back(numeric_field("k_rhc", &C::k_rhc, "Receding-horizon steps k_RHC", {1, 10000}));
     t.push_back(numeric_field("tau_r", &C::tau_r, "Re-planning period tau_r (<= h k_RHC)",
                               {0, 10, true, false}));

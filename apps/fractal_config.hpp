@@ -40,6 +40,15 @@ struct FractalConfig {
   /// compressed step at the paper's l = 8 (2.56 s at h = 0.01): measured on the depth-2 task, the
   /// Bellman-region local plan cuts the occupancy-weighted error 58 % at 256, 8 % at 1024.
   int k_lp = 256;
+  /// Stationary refinement (LocalPlanOptions::stationary_share), [0, 0.5]: the share of the states
+  /// re-solved at full resolution where the optimal chain settles (the goal room), once per global
+  /// plan, before the robot's region. Default 0.04 (100 states): measured on the depth-2 task, it
+  /// takes the global + local closed-loop cost ratio from 1.25 to ≤ 1.10 (issue 5's closing note).
+  double stationary_share = 0.04;
+  /// The robot's Bellman region holds at most this share of the states, (0, 1]
+  /// (LocalPlanOptions::max_region_share). 0.06 so that with stationary_share the local plan adds
+  /// at most 10 % of |X|.
+  double region_share = 0.06;
   // Phase (v): receding-horizon control and the closed loop.
   int k_rhc = 10;              ///< horizon k_RHC in steps, 1 … 10000 (τ = h k_RHC; default 10)
   double tau_r = 0.05;         ///< re-planning period τ_r, (0, h k_RHC] (default 0.05)

@@ -159,3 +159,46 @@ if(EXISTS ${WORK}/fractal_bad1/summary.json OR EXISTS ${WORK}/fractal_bad2/summa
   message(FATAL_ERROR "a refused fractal run left summary.json")
 endif()
 message(STATUS "cli tests passed")
+# dwplan fractal --save-tree / --tree: the second run loads the first run's tree and plans the
+# same (bit-identical λ̂ of the global plan); a tree of another ε or chain is refused by name.
+run_dwplan(0 out err fractal --depth 1 --runs 2 --quiet --save-tree ${WORK}/fractal_tree.dwt
+           --out ${WORK}/fractal_saved)
+run_dwplan(0 out err fractal --depth 1 --runs 2 --quiet --tree ${WORK}/fractal_tree.dwt
+           --out ${WORK}/fractal_loaded)
+file(READ ${WORK}/fractal_saved/summary.json saved_summary)
+file(READ ${WORK}/fractal_loaded/summary.json loaded_summary)
+string(JSON saved_lambda GET "${saved_summary}" global_plan lambda)
+string(JSON loaded_lambda GET "${loaded_summary}" global_plan lambda)
+string(JSON loaded_from GET "${loaded_summary}" tree loaded_from)
+if(NOT saved_lambda STREQUAL loaded_lambda OR NOT loaded_from STREQUAL "${WORK}/fractal_tree.dwt")
+  message(FATAL_ERROR "fractal --tree: lambda ${loaded_lambda} vs ${saved_lambda} when built, "
+                      "loaded_from '${loaded_from}'")
+endif()
+run_dwplan(2 out err fractal --depth 1 --runs 2 --eps 1e-5 --tree ${WORK}/fractal_tree.dwt
+           --out ${WORK}/fractal_bad3)
+expect_contains("${err}" "--tree" "fractal --tree with another eps")
+expect_contains("${err}" "eps" "fractal --tree with another eps")
+run_dwplan(2 out err fractal --depth 1 --runs 2 --seed 2 --tree ${WORK}/fractal_tree.dwt
+           --out ${WORK}/fractal_bad4)
+expect_contains("${err}" "fingerprint" "fractal --tree of another chain")
+message(STATUS "fractal --tree tests passed")
+# dwplan quadrotor (issue 6): a short run writes summary.json with a success rate per task and
+# level and the Fig. 7 PNGs; a bad option is refused by name.
+run_dwplan(0 out err quadrotor --runs 3 --tasks 1 --time-limit 20 --nonpositive-policy constant_floor
+           --quiet --threads 2
+           --out ${WORK}/quadrotor)
+expect_files(${WORK}/quadrotor summary.json task1_level0.png task1_level4.png)
+file(READ ${WORK}/quadrotor/summary.json quadrotor_summary)
+foreach(level level_0 level_4)
+  string(JSON rate GET "${quadrotor_summary}" tasks task1 levels ${level} success_rate)
+  string(JSON runs GET "${quadrotor_summary}" tasks task1 levels ${level} runs)
+  if(NOT runs EQUAL 3 OR rate LESS 0 OR rate GREATER 1)
+    message(FATAL_ERROR "quadrotor ${level}: runs ${runs}, success_rate ${rate}")
+  endif()
+endforeach()
+run_dwplan(2 out err quadrotor --runs 3 --k-rhc 0 --out ${WORK}/quadrotor_bad)
+expect_contains("${err}" "k_rhc" "quadrotor --k-rhc 0")
+if(EXISTS ${WORK}/quadrotor_bad/summary.json)
+  message(FATAL_ERROR "a refused quadrotor run left summary.json")
+endif()
+message(STATUS "quadrotor cli tests passed")

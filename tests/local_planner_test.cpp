@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
+#include <Eigen/SparseLU>
 
 #include <algorithm>
 #include <cmath>
@@ -10,9 +11,14 @@
 #include <string>
 #include <vector>
 
+#include "dwplan/dynamics.hpp"
 #include "dwplan/error.hpp"
+#include "dwplan/fractal_world.hpp"
+#include "dwplan/linear_operator.hpp"
+#include "dwplan/markov_chain.hpp"
 #include "dwplan/multiscale_planner.hpp"
 #include "dwplan/perron_solvers.hpp"
+#include "dwplan/planning_metrics.hpp"
 #include "planning_test_chains.hpp"
 
 namespace dwplan {
@@ -489,6 +495,208 @@ TEST_F(LocalPlannerTest, BellmanRegionReducesTheErrorWhereTheRobotGoes) {
   bad.region_mass = 0;
   EXPECT_THROW(bad.validate(), InputError);
   EXPECT_THROW(parse_local_method("wavelets"), InputError);
+}
+
+// solve_region_galerkin: with the whole state set as region it is the full-resolution problem;
+// with no region it is the level-l Galerkin problem; on a partial region its rows are the linear
+// Bellman equation there (the region is solved at full resolution, coupled to Φ_l elsewhere).
+constexpr double kRegionBellmanTolerance = 1e-9;  // relative residual of λ̂ z_n = (Q P z)_n
+TEST_F(LocalPlannerTest, RegionGalerkinSpansTheCoarsePlanAndTheRegion) {
+  const int l = test_level();
+  const PlanResult plan = global_plan(l);
+  LocalPlanOptions o;
+  o.threads = 1;
+  o.tolerance = 1e-12;
+  std::vector<Eigen::Index> all(static_cast<std::size_t>(tree_->states()));
+  for (std::size_t n = 0; n < all.size(); ++n) all[n] = static_cast<Eigen::Index>(n);
+  const AugmentedSolution whole = solve_region_galerkin(*tree_, chain_->P, *task_, l, all, o);
+  ASSERT_EQ(whole.status, EigenStatus::converged) << whole.message;
+  EXPECT_EQ(whole.method, "region_galerkin");
+  EXPECT_EQ(whole.dim, tree_->states());  // every scaling function lies inside the region
+  EXPECT_LE((whole.z - reference_->z).cwiseAbs().maxCoeff(), kAllWaveletsTolerance);
+  EXPECT_NEAR(whole.lambda, reference_->lambda, kAllWaveletsTolerance);
+
+  const AugmentedSolution none = solve_region_galerkin(*tree_, chain_->P, *task_, l, {}, o);
+  ASSERT_EQ(none.status, EigenStatus::converged) << none.message;
+  EXPECT_EQ(none.dim, tree_->dim(l));
+  EXPECT_NEAR(none.lambda, plan.at(l).lambda, kAllWaveletsTolerance);
+
+  // A region of 40 states around the goal: its rows satisfy the Bellman equation exactly.
+  const Eigen::Index goal = nearest_state(chain_->X, Eigen::RowVector2d(0.85, 0.85));
+  std::vector<Eigen::Index> region(all);
+  std::stable_sort(region.begin(), region.end(), [&](Eigen::Index a, Eigen::Index b) {
+    return (chain_->X.row(a) - chain_->X.row(goal)).squaredNorm() <
+           (chain_->X.row(b) - chain_->X.row(goal)).squaredNorm();
+  });
+  region.resize(40);
+  const AugmentedSolution part = solve_region_galerkin(*tree_, chain_->P, *task_, l, region, o);
+  ASSERT_EQ(part.status, EigenStatus::converged) << part.message;
+  ASSERT_EQ(part.nonpositive, 0);
+  EXPECT_LE(part.dim, tree_->dim(l) + 40);
+  const Eigen::VectorXd qpz = qp_matrix(chain_->P, weights_) * part.z;
+  for (const Eigen::Index n : region)
+    EXPECT_NEAR(part.lambda * part.z[n], qpz[n], kRegionBellmanTolerance * part.z[n]) << n;
+  // The goal region carries the eigenvalue: λ̂ is closer to λ than the level-l plan's.
+  EXPECT_LT(std::abs(part.lambda - reference_->lambda),
+            std::abs(plan.at(l).lambda - reference_->lambda));
+
+  std::vector<Eigen::Index> twice = {3, 5, 3};
+  EXPECT_THROW(solve_region_galerkin(*tree_, chain_->P, *task_, l, twice, o), InputError);
+  EXPECT_THROW(solve_region_galerkin(*tree_, chain_->P, *task_, l, {tree_->states()}, o),
+               InputError);
+}
+
+TEST_F(LocalPlannerTest, CompressedStationaryLawAtLevelZeroIsThatOfTheOptimalChain) {
+  const PlanResult plan = global_plan(0);
+  const OptimalTransition opt = optimal_transition(chain_->P, plan.z);
+  const CompressedOptimalChain chain = compress_optimal_chain(*tree_, opt, 0, 1);
+  const Eigen::VectorXd mu = compressed_stationary_law(*tree_, chain);
+  EXPECT_NEAR(mu.sum(), 1.0, kRowSumTolerance);
+  EXPECT_GE(mu.minCoeff(), 0.0);
+  const Eigen::VectorXd next = opt.P_star_t * mu;  // μ P*
+  EXPECT_LE((next - mu).lpNorm<1>(), 1e-10);
+}
+
+// Expected number of steps to the goal set from `start` on the optimal chain of z (the chain's
+// version of the closed loop's time to goal): (I − P*) t = 1 off the goal, t = 0 on it.
+template <class InGoal>
+double expected_steps_to(const TransitionMatrix& P, const Eigen::VectorXd& z, InGoal in_goal,
+                         Eigen::Index start) {
+  const OptimalTransition opt = optimal_transition(P, z);
+  const Eigen::Index N = P.rows();
+  std::vector<Eigen::Index> pos(static_cast<std::size_t>(N), -1);
+  Eigen::Index m = 0;
+  for (Eigen::Index n = 0; n < N; ++n)
+    if (!in_goal(n)) pos[n] = m++;
+  std::vector<Eigen::Triplet<double>> trip;
+  for (Eigen::Index n = 0; n < N; ++n) {
+    if (pos[n] < 0) continue;
+    trip.emplace_back(pos[n], pos[n], 1.0);
+    for (TransitionMatrix::InnerIterator it(opt.P_star, n); it; ++it)
+      if (pos[it.index()] >= 0) trip.emplace_back(pos[n], pos[it.index()], -it.value());
+  }
+  Eigen::SparseMatrix<double> A(m, m);
+  A.setFromTriplets(trip.begin(), trip.end());
+  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu(A);
+  const Eigen::VectorXd t = lu.solve(Eigen::VectorXd::Ones(m));
+  return pos[start] < 0 ? 0.0 : t[pos[start]];
+}
+
+// The stationary refinement (LocalPlanOptions::stationary_share): where the optimal chain settles
+// (the goal) is re-solved first, and the refined ẑ, λ̂ replace the global plan's. On this mild
+// fixture the level-l plan is already good (measured, 10 % of the states: |λ̂ − λ| 1.2e-5 →
+// 2.9e-6, RMS v error 0.106 → 0.094); the fractal test below shows the effect that matters.
+TEST_F(LocalPlannerTest, StationaryRefinementFixesTheGlobalPlanWhereTheChainSettles) {
+  const int l = test_level();
+  const PlanResult plan = global_plan(l);
+  LocalPlanOptions o;
+  o.threads = 1;
+  o.method = LocalMethod::bellman_region;
+  o.max_region_share = 0.05;
+  o.stationary_share = 0.1;
+  const LocalPlanner planner(*tree_, chain_->P, *task_, plan, o);
+  const AugmentedSolution& ref = planner.refinement();
+  ASSERT_EQ(ref.status, EigenStatus::converged) << ref.message;
+  const auto share = static_cast<std::size_t>(0.1 * static_cast<double>(tree_->states()));
+  ASSERT_EQ(planner.stationary_states().size(), share);
+  // The states of largest stationary mass are at the goal disk (q = 0) or next to it.
+  for (const Eigen::Index n : planner.stationary_states())
+    EXPECT_LT((chain_->X.row(n) - Eigen::RowVector2d(0.85, 0.85)).norm(), 0.3) << n;
+  EXPECT_TRUE((planner.global_z().array() == ref.z.array()).all());
+  EXPECT_EQ(planner.global_lambda(), ref.lambda);
+  const double lambda_error = std::abs(ref.lambda - reference_->lambda);
+  const double global_lambda_error = std::abs(plan.lambda - reference_->lambda);
+  RecordProperty("lambda_error", std::to_string(lambda_error));
+  RecordProperty("global_lambda_error", std::to_string(global_lambda_error));
+  EXPECT_LT(lambda_error, 0.5 * global_lambda_error);
+  const Eigen::VectorXd v = value_from_desirability(reference_->z);
+  const double rms_global = value_errors(v, plan.v).rms, rms_refined = value_errors(v, ref.v).rms;
+  RecordProperty("rms_global", std::to_string(rms_global));
+  RecordProperty("rms_refined", std::to_string(rms_refined));
+  EXPECT_LT(rms_refined, rms_global);
+
+  const Eigen::Index start = nearest_state(chain_->X, Eigen::RowVector2d(0.15, 0.15));
+  const LocalPlanResult r = planner.plan(row_of(chain_->P, start));
+  ASSERT_EQ(r.solution.status, EigenStatus::converged);
+  EXPECT_TRUE(r.scores.size() == 0);  // bellman_region does not score wavelets
+  LocalPlanOptions bad = o;
+  bad.stationary_share = 1;
+  EXPECT_THROW(bad.validate(), InputError);
+}
+
+// The stationary refinement on issue 5's small fractal (depth 1: 5 rooms, 500 states, h = 0.01,
+// σ = 1, the paper's level 8 = 20 bases): the level-8 plan's λ̂ is too low (its per-step cost too
+// high), which flattens v̂ everywhere; re-solving where the optimal chain settles (the goal room)
+// fixes λ̂ and v̂ far from the goal too, and the robot's optimal chain (the chain's version of the
+// closed loop) reaches the goal closer to the exact plan's time. Measured (share 0.1 = 50 states):
+// |λ̂ − λ| 4.2e-4 → 1.2e-4, RMS v error 0.215 → 0.164, expected steps to the goal from the start
+// room's centre 625 (exact), 892 (global), 720 (refined + Bellman region).
+TEST(StationaryRefinement, FractalDepthOneFixesTheValueScale) {
+  FractalOptions fo;
+  fo.depth = 1;
+  const FractalWorld fw = make_fractal_world(fo);
+  ChainOptions co;
+  co.h = 0.01;
+  co.threads = 1;
+  const SingleIntegrator dynamics(2, 1.0);
+  const MarkovChain chain = build_markov_chain(fw.states, dynamics, &fw.world, co);
+  TreeOptions to;
+  to.threads = 1;
+  const Eigen::MatrixXd coordinates = chain.states;
+  const DiffusionWaveletTree tree = DiffusionWaveletTree::build(chain.P, to, &coordinates);
+  ASSERT_GE(tree.levels(), 8);
+  Task task;
+  task.h = co.h;
+  task.q = fw.cost(fw.states);
+  const Eigen::VectorXd weights = task.weights();  // QPOperator keeps a reference
+  QPOperator A(chain.P, weights, 1);
+  EigenOptions eo;
+  eo.tolerance = 1e-12;
+  const EigenResult exact = shift_invert(A, eo);
+  ASSERT_TRUE(exact.ok()) << exact.message;
+  PlannerOptions po;
+  po.level = 8;
+  po.threads = 1;
+  const PlanResult plan = plan_multiscale(tree, chain.P, task, po);
+  LocalPlanOptions o;
+  o.threads = 1;
+  o.method = LocalMethod::bellman_region;
+  o.k_lp = 256;
+  o.max_region_share = 0.06;
+  o.stationary_share = 0.1;
+  const LocalPlanner planner(tree, chain.P, task, plan, o);
+  const AugmentedSolution& ref = planner.refinement();
+  ASSERT_EQ(ref.status, EigenStatus::converged) << ref.message;
+  for (const Eigen::Index n : planner.stationary_states()) EXPECT_EQ(fw.room[n], fw.goal_room);
+  const double lambda_error = std::abs(ref.lambda - exact.lambda);
+  const double global_lambda_error = std::abs(plan.lambda - exact.lambda);
+  const Eigen::VectorXd v = value_from_desirability(exact.z);
+  const double rms_global = value_errors(v, plan.v).rms, rms_refined = value_errors(v, ref.v).rms;
+
+  Eigen::Index start = 0;
+  (chain.states.rowwise() - fw.start.transpose()).rowwise().squaredNorm().minCoeff(&start);
+  const LocalPlanResult r = planner.plan(row_of(chain.P, start));
+  const auto in_goal = [&](Eigen::Index n) {
+    return (chain.states.row(n).transpose() - fw.goal_center).norm() <= fw.options.goal_radius;
+  };
+  const double t_exact = expected_steps_to(chain.P, exact.z, in_goal, start);
+  const double t_global = expected_steps_to(chain.P, plan.z, in_goal, start);
+  const double t_local = expected_steps_to(chain.P, r.solution.z, in_goal, start);
+  RecordProperty("lambda_error",
+                 std::to_string(global_lambda_error) + " -> " + std::to_string(lambda_error));
+  RecordProperty("rms_v_error", std::to_string(rms_global) + " -> " + std::to_string(rms_refined));
+  RecordProperty("steps_to_goal", std::to_string(t_exact) + " exact, " + std::to_string(t_global) +
+                                      " global, " + std::to_string(t_local) + " local");
+  EXPECT_LT(lambda_error, 0.5 * global_lambda_error);
+  EXPECT_LT(rms_refined, 0.9 * rms_global);
+  EXPECT_LT(std::abs(t_local - t_exact), 0.5 * std::abs(t_global - t_exact));
+  // Thread count does not change anything.
+  LocalPlanOptions o2 = o;
+  o2.threads = 2;
+  const LocalPlanner planner2(tree, chain.P, task, plan, o2);
+  EXPECT_TRUE((planner2.global_z().array() == planner.global_z().array()).all());
+  EXPECT_TRUE(
+      (planner2.plan(row_of(chain.P, start)).solution.z.array() == r.solution.z.array()).all());
 }
 
 TEST(WeightedValueError, RemovesTheWeightedMedianOffset) {

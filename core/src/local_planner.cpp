@@ -1,5 +1,7 @@
 #include "dwplan/local_planner.hpp"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -74,6 +76,9 @@ void LocalPlanOptions::validate() const {
   DWPLAN_REQUIRE(
       max_region_share > 0 && max_region_share <= 1,
       "LocalPlanOptions.max_region_share = " << max_region_share << " must be in (0, 1]");
+  DWPLAN_REQUIRE(
+      stationary_share >= 0 && stationary_share < 1,
+      "LocalPlanOptions.stationary_share = " << stationary_share << " must be in [0, 1) (0 = off)");
   DWPLAN_REQUIRE(k_lp >= 0,
                  "LocalPlanOptions.k_lp = " << k_lp << " must be >= 0 (0 = the default 4 * 2^l)");
   DWPLAN_REQUIRE(selection == WaveletSelection::top_k || selection == WaveletSelection::threshold,
@@ -516,6 +521,141 @@ AugmentedSolution solve_augmented(const DiffusionWaveletTree& tree, const Transi
   return out;
 }
 
+AugmentedSolution solve_region_galerkin(const DiffusionWaveletTree& tree, const TransitionMatrix& P,
+                                        const Task& task, int level,
+                                        const std::vector<Eigen::Index>& region,
+                                        const LocalPlanOptions& options) {
+  options.validate();
+  const Eigen::Index N = P.rows();
+  DWPLAN_REQUIRE(P.rows() == P.cols() && tree.states() == N,
+                 "solve_region_galerkin: P is " << P.rows() << " x " << P.cols()
+                                                << ", the tree has " << tree.states() << " states");
+  DWPLAN_REQUIRE(
+      level >= 0 && level <= tree.levels(),
+      "solve_region_galerkin: level l = " << level << " must be in [0, " << tree.levels() << "]");
+  task.validate(N);
+  std::vector<Eigen::Index> position(static_cast<std::size_t>(N), -1);
+  for (std::size_t j = 0; j < region.size(); ++j) {
+    const Eigen::Index n = region[j];
+    DWPLAN_REQUIRE(n >= 0 && n < N,
+                   "solve_region_galerkin: region state " << n << " not in [0, " << N << ")");
+    DWPLAN_REQUIRE(position[static_cast<std::size_t>(n)] < 0,
+                   "solve_region_galerkin: region state " << n << " given twice");
+    position[static_cast<std::size_t>(n)] = static_cast<Eigen::Index>(j);
+  }
+  AugmentedSolution out;
+  out.method = "region_galerkin";
+  const auto t_form = std::chrono::steady_clock::now();
+  // Φ_l^K: Φ_l with the region's rows set to 0, then orthonormalized through the eigenvectors of
+  // its Gram matrix (columns inside the region drop out).
+  const SparseMatrixD& phi = tree.scaling_functions(level);
+  const Eigen::Index L = phi.cols();
+  SparseMatrixD phi_k = phi;
+  for (Eigen::Index c = 0; c < phi_k.outerSize(); ++c)
+    for (SparseMatrixD::InnerIterator it(phi_k, c); it; ++it)
+      if (position[static_cast<std::size_t>(it.row())] >= 0) it.valueRef() = 0;
+  phi_k.prune(0.0, 0.0);
+  const Eigen::MatrixXd gram = Eigen::MatrixXd(SparseMatrixD(phi_k.transpose() * phi_k));
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(gram);
+  DWPLAN_DEMAND(es.info() == Eigen::Success, "solve_region_galerkin: Gram eigensolver failed");
+  const double cut = 1e-10 * std::max(1.0, es.eigenvalues().cwiseAbs().maxCoeff());
+  std::vector<Eigen::Index> keep;
+  for (Eigen::Index j = 0; j < L; ++j)
+    if (es.eigenvalues()[j] > cut) keep.push_back(j);
+  const auto Lk = static_cast<Eigen::Index>(keep.size());
+  const auto R = static_cast<Eigen::Index>(region.size());
+  out.dim = Lk + R;
+  DWPLAN_REQUIRE(out.dim >= 1 && out.dim <= 3000,
+                 "solve_region_galerkin: the augmented basis has "
+                     << out.dim << " columns (" << Lk << " coarse + " << R
+                     << " region states), must be in [1, 3000] (it is solved densely)");
+  Eigen::MatrixXd T(L, Lk);
+  for (Eigen::Index j = 0; j < Lk; ++j)
+    T.col(j) = es.eigenvectors().col(keep[static_cast<std::size_t>(j)]) /
+               std::sqrt(es.eigenvalues()[keep[static_cast<std::size_t>(j)]]);
+  const SparseMatrixD coarse = phi_k * SparseMatrixD(T.sparseView(0.0, 0.0));
+  std::vector<Eigen::Triplet<double>> entries;
+  entries.reserve(static_cast<std::size_t>(coarse.nonZeros() + R));
+  for (Eigen::Index c = 0; c < coarse.outerSize(); ++c)
+    for (SparseMatrixD::InnerIterator it(coarse, c); it; ++it)
+      if (it.value() != 0) entries.emplace_back(it.row(), c, it.value());
+  for (Eigen::Index j = 0; j < R; ++j)
+    entries.emplace_back(region[static_cast<std::size_t>(j)], Lk + j, 1.0);
+  SparseMatrixD B(N, out.dim);
+  B.setFromTriplets(entries.begin(), entries.end());
+  B.makeCompressed();
+  const TransitionMatrix qp = qp_matrix(P, task.weights());
+  const SparseMatrixD qpb = qp * B;
+  const SparseMatrixD Bt = B.transpose();
+  const SparseMatrixD M = Bt * qpb;
+  out.nnz = M.nonZeros();
+  out.form_seconds = seconds_since(t_form);
+
+  const auto t_solve = std::chrono::steady_clock::now();
+  EigenOptions eo;
+  eo.tolerance = options.tolerance;
+  eo.max_iterations = options.max_iterations;
+  eo.perron = false;  // coordinates in B need not be positive
+  const EigenResult solved = dense_eigen(Eigen::MatrixXd(M), eo);
+  out.status = solved.status;
+  out.message = solved.message;
+  out.lambda = solved.lambda;
+  out.residual = solved.residual;
+  Eigen::VectorXd w = solved.z.size() == out.dim && solved.z.allFinite()
+                          ? solved.z
+                          : Eigen::VectorXd::Ones(out.dim).eval();
+  Eigen::VectorXd z_raw = B * w;
+  if (z_raw.sum() < 0) {
+    w = -w;
+    z_raw = -z_raw;
+  }
+  out.w = w;
+  if (!z_raw.allFinite() || !(z_raw.maxCoeff() > 0) || !(out.lambda > 0)) {
+    out.status = EigenStatus::numerical_issue;
+    out.message += out.message.empty() ? "" : "; ";
+    out.message += "no usable Perron vector on the augmented basis";
+    if (!z_raw.allFinite() || !(z_raw.maxCoeff() > 0)) z_raw = Eigen::VectorXd::Ones(N);
+  }
+  FlooredDesirability fd =
+      apply_nonpositive_policy(options.nonpositive_policy, P, task.weights(),
+                               out.lambda > 0 ? out.lambda : 1.0, z_raw, options.z_floor);
+  out.z = std::move(fd.z);
+  out.v = std::move(fd.v);
+  out.nonpositive = fd.nonpositive;
+  out.floored = fd.floored;
+  out.completed = fd.completed;
+  out.solve_seconds = seconds_since(t_solve);
+  return out;
+}
+
+Eigen::VectorXd compressed_stationary_law(const DiffusionWaveletTree& tree,
+                                          const CompressedOptimalChain& chain) {
+  const std::int64_t N = tree.states();
+  DWPLAN_REQUIRE(chain.level >= 0 && chain.level <= tree.levels() &&
+                     chain.P_bar_t.rows() == tree.dim(chain.level),
+                 "compressed_stationary_law: the compressed chain (level "
+                     << chain.level << ", " << chain.P_bar_t.rows()
+                     << " abstract states) does not belong to this tree");
+  const Eigen::VectorXd uniform = Eigen::VectorXd::Constant(N, 1.0 / static_cast<double>(N));
+  Eigen::VectorXd p =
+      chain.level == 0 ? uniform
+                       : Eigen::VectorXd(tree.scaling_functions(chain.level).transpose() * uniform);
+  const SparseOperator op(chain.P_bar_t, 1);
+  Eigen::VectorXd next(p.size());
+  for (int it = 0; it < 100000; ++it) {
+    op.perform_op(p.data(), next.data());
+    const double sum = next.sum();
+    DWPLAN_DEMAND(std::isfinite(sum) && sum != 0,
+                  "compressed_stationary_law: the compressed chain lost all mass");
+    next /= sum;
+    const double change = (next - p).lpNorm<1>();
+    p.swap(next);
+    if (change <= 1e-12) break;
+  }
+  if (chain.level == 0) return p;
+  return tree.scaling_functions(chain.level) * p;
+}
+
 LocalPlanner::LocalPlanner(const DiffusionWaveletTree& tree, const TransitionMatrix& P,
                            const Task& task, const PlanResult& plan,
                            const LocalPlanOptions& options)
@@ -539,6 +679,27 @@ LocalPlanner::LocalPlanner(const DiffusionWaveletTree& tree, const TransitionMat
   lambda_global_ = plan.lambda > 0 ? plan.lambda : 1.0;
   opt_ = optimal_transition(P, z_global_);
   chain_ = compress_optimal_chain(tree, opt_, level_, options_.threads);
+  if (options_.stationary_share > 0) {
+    // Where the optimal chain settles: largest stationary mass first (ties: lower index).
+    const Eigen::VectorXd mu = compressed_stationary_law(tree, chain_);
+    std::vector<Eigen::Index> order(static_cast<std::size_t>(mu.size()));
+    std::iota(order.begin(), order.end(), Eigen::Index{0});
+    std::stable_sort(order.begin(), order.end(),
+                     [&](Eigen::Index a, Eigen::Index b) { return mu[a] > mu[b]; });
+    const auto cap = std::max<std::size_t>(
+        1, static_cast<std::size_t>(options_.stationary_share * static_cast<double>(mu.size())));
+    for (const Eigen::Index n : order) {
+      if (stationary_states_.size() >= cap || !(mu[n] > 0)) break;
+      stationary_states_.push_back(n);
+    }
+    refinement_ = solve_region_galerkin(tree, P, task, level_, stationary_states_, options_);
+    if (refinement_.status == EigenStatus::converged) {
+      z_global_ = refinement_.z;
+      lambda_global_ = refinement_.lambda;
+      opt_ = optimal_transition(P, z_global_);
+      chain_ = compress_optimal_chain(tree, opt_, level_, options_.threads);
+    }
+  }
   dictionary_ = wavelet_dictionary(tree, level_);
   setup_seconds_ = seconds_since(t0);
 }
@@ -558,18 +719,16 @@ LocalPlanResult LocalPlanner::plan(const Eigen::SparseVector<double>& p_passive,
     r.occupancy_l1_difference = (r.occupancy - r.occupancy_reference).lpNorm<1>();
   }
   r.occupancy_seconds = seconds_since(t0);
-  const auto t_score = std::chrono::steady_clock::now();
-  r.scores = wavelet_scores(dictionary_, r.occupancy.cwiseMax(0.0), options_.threads);
-  r.candidate_wavelets = r.scores.size();
-  r.selected = select_wavelets(r.scores, options_);
-  for (const std::int64_t c : r.selected)
-    r.selected_ids.push_back(dictionary_.ids[static_cast<std::size_t>(c)]);
-  r.score_seconds = seconds_since(t_score);
+  r.candidate_wavelets = dictionary_.psi.cols();
   if (options_.method == LocalMethod::augmented_wavelets) {
+    const auto t_score = std::chrono::steady_clock::now();
+    r.scores = wavelet_scores(dictionary_, r.occupancy.cwiseMax(0.0), options_.threads);
+    r.selected = select_wavelets(r.scores, options_);
+    for (const std::int64_t c : r.selected)
+      r.selected_ids.push_back(dictionary_.ids[static_cast<std::size_t>(c)]);
+    r.score_seconds = seconds_since(t_score);
     r.solution = solve_augmented(tree_, P_, task_, dictionary_, r.selected, w_l_, options_);
   } else {
-    r.selected.clear();
-    r.selected_ids.clear();
     r.solution = solve_region(r.occupancy.cwiseMax(0.0), r.region_states);
   }
   r.seconds = seconds_since(t0);

@@ -32,6 +32,18 @@
 // them (V_0) is the solution exact. Callers should compare `solution.nonpositive` with the
 // global plan's before trusting the local ẑ.
 //
+// Stationary refinement (beyond the paper, LocalPlanOptions::stationary_share; measured on the
+// fractal, 2,500 states, l = 8): the level-l plan's error is mostly a compressed value scale
+// (v̂_l ≈ 0.89 v + c: λ̂_l is 4.8e-4 too low, so the per-step cost −log λ̂ / h is 6 % too high
+// and the urgency q − c̄ 25 % too low), caused by the goal, a 0-cost disk V_l cannot resolve.
+// Refining ẑ at full resolution where the optimal chain settles — the states of largest
+// stationary mass of P̄* (the goal room: 100 states, 4 % of |X|, 94 % of the mass) — in one
+// augmented eigenproblem on [Φ_l, e_R] (solve_region_galerkin) gives λ to 1e-9 and cuts the RMS
+// v error 0.40 → 0.18 everywhere (rooms on the way 0.34 → 0.12). The robot's region (below) is
+// then re-solved with these boundary values; without the refinement it inherits the scale error
+// and the closed loop does not improve on the global plan (closed-loop cost vs full resolution,
+// 100 runs of `dwplan fractal`: 1.25 without, 1.095 with it; std of a run's cost ≈ 30 %).
+//
 // Nothing of size |X| × |X| is formed densely, and (P*)^{2^l} is never formed: P̄* is obtained
 // by applying P* 2^l times to the (sparse) columns of Φ_l. Every parallel loop writes disjoint
 // outputs with a fixed operation order, so results are bit-identical for any thread count.
@@ -66,7 +78,8 @@ enum class LocalMethod {
   augmented_wavelets,
   /// Beyond the paper: the states carrying region_mass of the occupancy (at most
   /// max_region_share · |X| of them) are re-solved at full resolution from the linear Bellman
-  /// equation with the global ẑ_l as boundary values everywhere else
+  /// equation with the global ẑ_l (or the stationary refinement's ẑ, λ̂) as boundary values
+  /// everywhere else
   /// (complete_desirability_on in dwplan/desirability_policy.hpp; one sparse LU of the region's
   /// size, an M-matrix, so ẑ stays positive). Same occupancy, no wavelets.
   bellman_region,
@@ -81,6 +94,16 @@ struct LocalPlanOptions {
   double region_mass = 0.9;
   /// bellman_region: the region holds at most this share of the states, in (0, 1].
   double max_region_share = 0.1;
+  /// Stationary refinement (see the top of this header), in [0, 1): 0 = off (the paper's
+  /// Algorithm 3 as specified). Otherwise the LocalPlanner first re-solves the global plan with
+  /// the ⌊stationary_share · |X|⌋ states of largest stationary mass of P̄* (μ = Φ_l μ̄, μ̄ P̄* = μ̄,
+  /// entries ≤ 0 never taken) at full resolution (solve_region_galerkin) and uses the refined
+  /// ẑ, λ̂ for everything after: P*, the occupancy, and bellman_region's boundary values and λ̂
+  /// (augmented_wavelets still warm-starts from w_l). The added states count towards the local
+  /// plan's budget: keep stationary_share + max_region_share ≤ 0.1 for "≤ 10 % of |X|".
+  /// If the refinement does not converge, the given plan is kept (LocalPlanner::refinement()
+  /// has the status and message).
+  double stationary_share = 0;
   /// k_LP, the occupancy horizon in fine steps: a positive multiple of 2^l (l = the plan's
   /// level). 0 = the default 4 · 2^l (4 compressed steps; at the paper's l = 8, h = 0.01 that is
   /// 1024 steps = 10.24 s, about the time the controlled robot needs to leave its room).
@@ -237,6 +260,28 @@ AugmentedSolution solve_augmented(const DiffusionWaveletTree& tree, const Transi
                                   const std::vector<std::int64_t>& selected,
                                   const Eigen::VectorXd& w_l, const LocalPlanOptions& options);
 
+/// Beyond the paper (a variant of Alg. 3 line 13 with unit vectors instead of wavelets): the
+/// Galerkin eigenproblem on B = [Φ_l^K, E_R], where E_R holds the unit vectors e_n of the states
+/// n ∈ `region` and Φ_l^K is Φ_l with the rows of the region set to 0, orthonormalized
+/// (eigenvectors of (Φ_l^K)ᵀ Φ_l^K with eigenvalues ≤ 1e-10 dropped: scaling functions that lie
+/// inside the region). span B = V_l + span E_R, and the rows of e_n are the linear Bellman
+/// equation λ̂ z_n = (Q P ẑ)_n itself, so the region is solved at full resolution, coupled to the
+/// coarse plan elsewhere, with one λ̂. M = Bᵀ Q P B is solved densely (|B| columns ≤ 3000,
+/// InputError otherwise); then ẑ = B w with options.nonpositive_policy. region: distinct states
+/// in [0, |X|) (InputError otherwise); empty = the level-l problem. method = "region_galerkin",
+/// dim = |B|, wavelets = 0. With the whole state set as region, ẑ is the exact Perron vector.
+AugmentedSolution solve_region_galerkin(const DiffusionWaveletTree& tree, const TransitionMatrix& P,
+                                        const Task& task, int level,
+                                        const std::vector<Eigen::Index>& region,
+                                        const LocalPlanOptions& options);
+
+/// The stationary law of the compressed optimal chain mapped to the states, μ = Φ_l μ̄ with
+/// μ̄ P̄* = μ̄ (power iteration on P̄*ᵀ from Φ_lᵀ 1/|X|, renormalized to Σ μ̄ = 1 each step, until the
+/// L1 change is ≤ 1e-12 or 100,000 steps). A projection: μ can have small negative entries.
+/// At l = 0 it is the stationary law of P* itself.
+Eigen::VectorXd compressed_stationary_law(const DiffusionWaveletTree& tree,
+                                          const CompressedOptimalChain& chain);
+
 /// Everything one re-plan produces.
 struct LocalPlanResult {
   int level = 0;                       ///< l
@@ -248,7 +293,8 @@ struct LocalPlanResult {
   /// Only with LocalPlanner::plan(p, true): the full-resolution d and ‖d − d_full‖₁.
   Eigen::VectorXd occupancy_reference;
   double occupancy_l1_difference = -1;
-  Eigen::VectorXd scores;              ///< s over the dictionary (computed from max(d, 0))
+  /// s over the dictionary (computed from max(d, 0)); empty for bellman_region (not needed).
+  Eigen::VectorXd scores;
   std::vector<std::int64_t> selected;  ///< dictionary columns of Ψ_LP, best first
   std::vector<WaveletId> selected_ids;
   std::int64_t region_states = 0;       ///< bellman_region: states re-solved (0 otherwise)
@@ -280,6 +326,14 @@ class LocalPlanner {
   const WaveletDictionary& dictionary() const { return dictionary_; }
   const LocalPlanOptions& options() const { return options_; }
   double setup_seconds() const { return setup_seconds_; }
+  /// The global plan the local plans start from: the given plan's ẑ and λ̂, or the stationary
+  /// refinement's (stationary_share > 0).
+  const Eigen::VectorXd& global_z() const { return z_global_; }
+  double global_lambda() const { return lambda_global_; }
+  /// The stationary refinement (status not_converged and dim 0 when stationary_share = 0) and
+  /// the states it re-solved (largest stationary mass first).
+  const AugmentedSolution& refinement() const { return refinement_; }
+  const std::vector<Eigen::Index>& stationary_states() const { return stationary_states_; }
 
  private:
   const DiffusionWaveletTree& tree_;
@@ -292,6 +346,8 @@ class LocalPlanner {
   OptimalTransition opt_;
   CompressedOptimalChain chain_;
   WaveletDictionary dictionary_;
+  AugmentedSolution refinement_;
+  std::vector<Eigen::Index> stationary_states_;
   double setup_seconds_ = 0;
   // LocalMethod::bellman_region: the region and its Bellman completion (region_states out).
   AugmentedSolution solve_region(const Eigen::VectorXd& occupancy,
