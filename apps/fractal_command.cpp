@@ -30,6 +30,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <tuple>
+#include <utility>
 
 #include "cli_common.hpp"
 #include "dwplan/atomic_output.hpp"
@@ -113,11 +114,7 @@ struct FractalRun {
 template <class F>
 void stage(FractalRun& run, Progress& progress, const std::string& name, const std::string& detail,
            F&& body) {
-  progress.begin(name, detail);
-  const auto t0 = Clock::now();
-  body();
-  run.timings[name] = std::chrono::duration<double>(Clock::now() - t0).count();
-  progress.end();
+  run.timings[name] = run_stage(progress, name, detail, std::forward<F>(body));
 }
 
 void build_world(FractalRun& run) {

@@ -64,4 +64,17 @@ class Progress {
   double percent_locked() const;
 };
 
+/// Runs one stage of a command under the progress line (begin, body, end) and returns its wall
+/// time in seconds, for the command's summary.
+template <class F>
+double run_stage(Progress& progress, const std::string& name, const std::string& detail, F&& body) {
+  progress.begin(name, detail);
+  const auto t0 = std::chrono::steady_clock::now();
+  body();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  progress.end();
+  return seconds;
+}
+
 }  // namespace dwplan::cli

@@ -16,6 +16,7 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "cli_common.hpp"
@@ -93,11 +94,7 @@ struct QuadrotorRunState {
 template <class F>
 void stage(QuadrotorRunState& run, Progress& progress, const std::string& name,
            const std::string& detail, F&& body) {
-  progress.begin(name, detail);
-  const auto t0 = Clock::now();
-  body();
-  run.timings[name] = std::chrono::duration<double>(Clock::now() - t0).count();
-  progress.end();
+  run.timings[name] = run_stage(progress, name, detail, std::forward<F>(body));
 }
 
 void build_axes(QuadrotorRunState& run) {

@@ -28,6 +28,16 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// The Galerkin matrix M = Bᵀ (Q P B) of an eigenproblem on the basis B (Alg. 3 line 13, and the
+// region problems): sparse products in a fixed (serial) order, never |X| × |X| dense.
+TransitionMatrix galerkin_matrix(const TransitionMatrix& P, const Task& task,
+                                 const SparseMatrixD& B) {
+  const TransitionMatrix qp = qp_matrix(P, task.weights());
+  const SparseMatrixD qpb = qp * B;
+  const SparseMatrixD Bt = B.transpose();
+  return TransitionMatrix(Bt * qpb);
+}
+
 void require_positive_z(const Eigen::VectorXd& z, const char* where) {
   for (Eigen::Index n = 0; n < z.size(); ++n)
     DWPLAN_REQUIRE(std::isfinite(z[n]) && z[n] > 0,
@@ -460,11 +470,7 @@ AugmentedSolution solve_augmented(const DiffusionWaveletTree& tree, const Transi
     }
     B.finalize();
   }
-  // M = Bᵀ (Q P B): sparse products, fixed order (serial), never |X| × |X| dense.
-  const TransitionMatrix qp = qp_matrix(P, task.weights());
-  const SparseMatrixD qpb = qp * B;
-  const SparseMatrixD Bt = B.transpose();
-  const TransitionMatrix M = Bt * qpb;
+  const TransitionMatrix M = galerkin_matrix(P, task, B);
   out.nnz = M.nonZeros();
   out.form_seconds = seconds_since(t_form);
 
@@ -584,10 +590,7 @@ AugmentedSolution solve_region_galerkin(const DiffusionWaveletTree& tree, const 
   SparseMatrixD B(N, out.dim);
   B.setFromTriplets(entries.begin(), entries.end());
   B.makeCompressed();
-  const TransitionMatrix qp = qp_matrix(P, task.weights());
-  const SparseMatrixD qpb = qp * B;
-  const SparseMatrixD Bt = B.transpose();
-  const SparseMatrixD M = Bt * qpb;
+  const TransitionMatrix M = galerkin_matrix(P, task, B);
   out.nnz = M.nonZeros();
   out.form_seconds = seconds_since(t_form);
 
