@@ -126,14 +126,17 @@ void add_tree_command(CLI::App& app) {
       ->capture_default_str();
   command->add_option("--stop-dim", options->tree.stop_dim, "Stop once dim V_j <= this")
       ->capture_default_str();
-  command->add_option("--block-size", options->tree.block_size,
-                      "Columns per leaf block of the blocked QR (>= 16)")
+  command
+      ->add_option("--block-size", options->tree.block_size,
+                   "Columns per leaf block of the blocked QR (>= 16)")
       ->capture_default_str();
-  command->add_option("--drop", options->tree.drop_threshold,
-                      "Relative drop threshold of the QR (< 0: 1e-3 * eps)")
+  command
+      ->add_option("--drop", options->tree.drop_threshold,
+                   "Relative drop threshold of the QR (< 0: 1e-3 * eps)")
       ->capture_default_str();
-  command->add_option("--identity-rank-ratio", options->tree.identity_rank_ratio,
-                      "Keep V_{j+1} = V_j when the QR rank is >= this share of dim V_j")
+  command
+      ->add_option("--identity-rank-ratio", options->tree.identity_rank_ratio,
+                   "Keep V_{j+1} = V_j when the QR rank is >= this share of dim V_j")
       ->capture_default_str();
   command->add_option("--engine", options->engine, "QR engine: gram-schmidt or spqr")
       ->check(CLI::IsMember({"gram-schmidt", "spqr"}))
