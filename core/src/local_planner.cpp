@@ -14,6 +14,7 @@
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/parallel.hpp"
 #include "dwplan/linear_operator.hpp"
+#include "plan_assembly.hpp"
 
 namespace dwplan {
 namespace {
@@ -24,9 +25,7 @@ constexpr std::int64_t kBlock = 8;
 constexpr std::int64_t kScoreGrain = 256;
 constexpr int kMaxLevel = 20;  // 2^l fine steps per compressed step
 
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
+using detail::seconds_since;
 
 // The Galerkin matrix M = Bᵀ (Q P B) of an eigenproblem on the basis B (Alg. 3 line 13, and the
 // region problems): sparse products in a fixed (serial) order, never |X| × |X| dense.
@@ -514,15 +513,8 @@ AugmentedSolution solve_augmented(const DiffusionWaveletTree& tree, const Transi
     out.message += out.message.empty() ? "" : "; ";
     out.message += "augmented desirability unusable, replaced by the global one";
   }
-  const Eigen::VectorXd q_weights = task.weights();
-  FlooredDesirability fd =
-      apply_nonpositive_policy(options.nonpositive_policy, P, q_weights,
-                               out.lambda > 0 ? out.lambda : 1.0, z_raw, options.z_floor);
-  out.z = std::move(fd.z);
-  out.v = std::move(fd.v);
-  out.nonpositive = fd.nonpositive;
-  out.floored = fd.floored;
-  out.completed = fd.completed;
+  detail::store_desirability(out, options.nonpositive_policy, P, task.weights(), out.lambda, z_raw,
+                             options.z_floor);
   out.solve_seconds = seconds_since(t_solve);
   return out;
 }
@@ -619,14 +611,8 @@ AugmentedSolution solve_region_galerkin(const DiffusionWaveletTree& tree, const 
     out.message += "no usable Perron vector on the augmented basis";
     if (!z_raw.allFinite() || !(z_raw.maxCoeff() > 0)) z_raw = Eigen::VectorXd::Ones(N);
   }
-  FlooredDesirability fd =
-      apply_nonpositive_policy(options.nonpositive_policy, P, task.weights(),
-                               out.lambda > 0 ? out.lambda : 1.0, z_raw, options.z_floor);
-  out.z = std::move(fd.z);
-  out.v = std::move(fd.v);
-  out.nonpositive = fd.nonpositive;
-  out.floored = fd.floored;
-  out.completed = fd.completed;
+  detail::store_desirability(out, options.nonpositive_policy, P, task.weights(), out.lambda, z_raw,
+                             options.z_floor);
   out.solve_seconds = seconds_since(t_solve);
   return out;
 }

@@ -213,15 +213,8 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
   result.lambda = finest.lambda;
   Eigen::VectorXd z_raw = unpack_to_states(tree, l, finest.w);
   z_raw = detail::usable_desirability(std::move(z_raw), result);
-  const Eigen::VectorXd q_weights = task.weights();
-  FlooredDesirability fd =
-      apply_nonpositive_policy(options.nonpositive_policy, P, q_weights,
-                               result.lambda > 0 ? result.lambda : 1.0, z_raw, options.z_floor);
-  result.z = std::move(fd.z);
-  result.v = std::move(fd.v);
-  result.nonpositive = fd.nonpositive;
-  result.floored = fd.floored;
-  result.completed = fd.completed;
+  detail::store_desirability(result, options.nonpositive_policy, P, task.weights(), result.lambda,
+                             z_raw, options.z_floor);
   result.unpack_seconds = detail::seconds_since(t_unpack);
   result.seconds = detail::seconds_since(t_start);
   return result;

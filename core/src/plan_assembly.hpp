@@ -1,12 +1,13 @@
 #pragma once
-// Internal helpers shared by the multiscale planners (plan_multiscale, plan_kronecker): the
-// bookkeeping of a coarse-to-fine sweep that does not depend on how each level is represented.
-// Not installed.
+// Internal helpers shared by the planners (plan_multiscale, plan_kronecker, the local planner):
+// the bookkeeping of a sweep that does not depend on how each level is represented. Not installed.
 #include <Eigen/Core>
 
 #include <chrono>
 #include <sstream>
+#include <utility>
 
+#include "dwplan/desirability_policy.hpp"
 #include "dwplan/multiscale_planner.hpp"
 
 namespace dwplan::detail {
@@ -55,6 +56,21 @@ inline Eigen::VectorXd usable_desirability(Eigen::VectorXd z_raw, PlanResult& re
     result.message += "unpacked desirability unusable, replaced by 1";
   }
   return z_raw;
+}
+
+/// Applies the non-positive policy to z_raw (λ ≤ 0 is replaced by 1, as for a failed solve) and
+/// stores ẑ, v̂ and the counts in `out`, a PlanResult or an AugmentedSolution (same field names).
+template <class Out>
+void store_desirability(Out& out, NonpositivePolicy policy, const TransitionMatrix& P,
+                        const Eigen::VectorXd& q_weights, double lambda,
+                        const Eigen::VectorXd& z_raw, double z_floor) {
+  FlooredDesirability fd =
+      apply_nonpositive_policy(policy, P, q_weights, lambda > 0 ? lambda : 1.0, z_raw, z_floor);
+  out.z = std::move(fd.z);
+  out.v = std::move(fd.v);
+  out.nonpositive = fd.nonpositive;
+  out.floored = fd.floored;
+  out.completed = fd.completed;
 }
 
 }  // namespace dwplan::detail
