@@ -4,7 +4,10 @@
 #   phase (i)   states, density, Markov chain P
 #   phase (ii)  the diffusion wavelet tree of Pᵀ
 #   phase (iii) multiscale global planning vs the exact solution, per-level table
-# writing OUT/summary.json, OUT/values.csv and the figures OUT/*.png (paper Figs. 2-4).
+#   phase (iv)  local planning at the start room (Algorithm 3 and the refinement + region variant)
+#   phase (v)   100 seeded receding-horizon closed-loop runs per policy
+# writing OUT/summary.json, OUT/values.csv and the figures OUT/*.png (paper Figs. 2-5 and the
+# trajectories); about 90 s on an idle 2-core machine after the build.
 # Usage: scripts/run_fractal.sh [OUT_DIR]   (default: out/fractal)
 set -euo pipefail
 cd "$(dirname "$0")/.."
