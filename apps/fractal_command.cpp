@@ -106,8 +106,8 @@ struct FractalRun {
     std::string name;
     ClosedLoopResult result;
   };
-  std::vector<PolicyRuns> closed_loop;  // CollisionPolicy::stay
-  ClosedLoopResult strict_full;         // full resolution with CollisionPolicy::fail
+  std::vector<PolicyRuns> closed_loop;         // config.collision, config.noise_scale
+  std::vector<PolicyRuns> strict_closed_loop;  // CollisionPolicy::fail, strict_noise_scale
 };
 
 // Runs one stage under the progress line and records its wall time.
@@ -359,18 +359,21 @@ void plan_local(FractalRun& run) {
       {"seconds", ref.form_seconds + ref.solve_seconds}};
 }
 
-// Phase (v): the closed loop from the start to the goal disk, per policy.
+// Phase (v): the closed loop from the start to the goal disk, per policy: once under the
+// configured wall rule and noise (collision, noise_scale), and once more with every wall contact
+// ending the run at strict_noise_scale · σ (skipped at 0).
 void run_closed_loop(FractalRun& run) {
   const FractalWorld& w = run.world();
   ClosedLoopOptions o;
   o.rhc.k_rhc = run.config.k_rhc;
   o.replan_interval = run.config.tau_r;
   o.threads = run.common.threads;
-  // A substep that would cross a wall is discarded and counted as a contact (the chain's own
-  // wall model: its transitions across walls are removed). Ending a run at the first contact
-  // makes every run fail with σ = 1 (a step has std 0.1 in rooms 0.9 wide; measured 0/100), so
-  // that variant is reported separately for the full-resolution policy.
-  o.collision = CollisionPolicy::stay;
+  // Default "stay": a substep that would cross a wall is discarded and counted as a contact (the
+  // chain's own wall model: its transitions across walls are removed). Ending a run at the first
+  // contact makes every run fail with σ = 1 (a step has std 0.1 in rooms 0.9 wide; measured
+  // 0/100 for every policy), hence the separate strict experiment at a lower noise.
+  o.collision = run.config.collision == "fail" ? CollisionPolicy::fail : CollisionPolicy::stay;
+  o.noise_scale = run.config.noise_scale;
   const ClosedLoopSimulator simulator(*run.passive, o);
   ClosedLoopTask task;
   task.goal = goal_ball(w.goal_center, w.options.goal_radius);
@@ -396,17 +399,20 @@ void run_closed_loop(FractalRun& run) {
   for (const auto& [name, factory] : policies)
     run.closed_loop.push_back(
         {name, simulator.run_many(x0, factory, task, run.config.runs, run.config.run_seed)});
+  if (run.config.strict_noise_scale <= 0) return;
   ClosedLoopOptions strict = o;
   strict.collision = CollisionPolicy::fail;
+  strict.noise_scale = run.config.strict_noise_scale;
   strict.record_trajectory = false;
   const ClosedLoopSimulator strict_simulator(*run.passive, strict);
-  run.strict_full =
-      strict_simulator.run_many(x0, policies[0].second, task, run.config.runs, run.config.run_seed);
+  for (const auto& [name, factory] : policies)
+    run.strict_closed_loop.push_back(
+        {name, strict_simulator.run_many(x0, factory, task, run.config.runs, run.config.run_seed)});
 }
 
-nlohmann::json closed_loop_json(const FractalRun& run) {
+nlohmann::json policy_runs_json(const std::vector<FractalRun::PolicyRuns>& runs) {
   nlohmann::json out = nlohmann::json::object();
-  for (const FractalRun::PolicyRuns& p : run.closed_loop) {
+  for (const FractalRun::PolicyRuns& p : runs) {
     const ClosedLoopStats& s = p.result.stats;
     out[p.name] = {{"runs", s.runs},
                    {"success_rate", s.success_rate},
@@ -422,14 +428,26 @@ nlohmann::json closed_loop_json(const FractalRun& run) {
                    {"mean_wall_contacts", s.mean_contacts},
                    {"seconds", p.result.seconds}};
   }
-  out["collision_policy"] = "stay: a substep crossing a wall is discarded and counted";
-  const ClosedLoopStats& strict = run.strict_full.stats;
-  out["full resolution, collision ends the run"] = {{"runs", strict.runs},
-                                                    {"success_rate", strict.success_rate},
-                                                    {"collisions", strict.collisions}};
-  if (run.closed_loop.size() == 3 && run.closed_loop[0].result.stats.mean_cost > 0)
+  if (runs.size() == 3 && runs[0].result.stats.mean_cost > 0)
     out["cost_ratio_local_vs_full"] =
-        run.closed_loop[2].result.stats.mean_cost / run.closed_loop[0].result.stats.mean_cost;
+        runs[2].result.stats.mean_cost / runs[0].result.stats.mean_cost;
+  return out;
+}
+
+// "collisions" counts runs that ended in a collision (CollisionPolicy::fail); under "stay" the
+// discarded substeps are "mean_wall_contacts" and no run ends at a wall.
+nlohmann::json closed_loop_json(const FractalRun& run) {
+  nlohmann::json out = policy_runs_json(run.closed_loop);
+  out["collision_policy"] = run.config.collision == "fail"
+                                ? "fail: a substep crossing a wall ends the run (a failure)"
+                                : "stay: a substep crossing a wall is discarded and counted";
+  out["noise_scale"] = run.config.noise_scale;
+  if (!run.strict_closed_loop.empty()) {
+    nlohmann::json strict = policy_runs_json(run.strict_closed_loop);
+    strict["collision_policy"] = "fail: a substep crossing a wall ends the run (a failure)";
+    strict["noise_scale"] = run.config.strict_noise_scale;
+    out["collision_ends_the_run"] = strict;
+  }
   return out;
 }
 
@@ -665,12 +683,21 @@ void print_report(const FractalRun& run) {
               << lp["next_on_the_way_error"]["before"].get<double>() << " -> "
               << lp["next_on_the_way_error"]["after"].get<double>() << ")\n";
   }
-  for (const FractalRun::PolicyRuns& p : run.closed_loop) {
-    const ClosedLoopStats& st = p.result.stats;
-    std::cout << "  closed loop, " << std::setw(16) << std::left << p.name << std::right
-              << ": success " << st.successes << "/" << st.runs << ", mean time " << st.mean_time
-              << " s, mean cost " << st.mean_cost << "\n";
-  }
+  const auto print_runs = [](const std::vector<FractalRun::PolicyRuns>& runs,
+                             const std::string& rule) {
+    for (const FractalRun::PolicyRuns& p : runs) {
+      const ClosedLoopStats& st = p.result.stats;
+      std::cout << "  closed loop (" << rule << "), " << std::setw(16) << std::left << p.name
+                << std::right << ": success " << st.successes << "/" << st.runs << ", collisions "
+                << st.collisions << ", mean time " << st.mean_time << " s, mean cost "
+                << st.mean_cost << "\n";
+    }
+  };
+  std::ostringstream rule, strict_rule;
+  rule << run.config.collision << ", noise x" << run.config.noise_scale;
+  strict_rule << "fail, noise x" << run.config.strict_noise_scale;
+  print_runs(run.closed_loop, rule.str());
+  print_runs(run.strict_closed_loop, strict_rule.str());
   std::cout << "  wrote " << run.common.out << "/{";
   for (const std::string& f : run.figures) std::cout << f << ", ";
   std::cout << "values.csv, summary.json} in " << std::setprecision(4) << elapsed_seconds()
@@ -708,7 +735,9 @@ void run_fractal(const CommonOptions& common, const FractalConfig& config,
   stage(run, progress, "plan", "levels " + std::to_string(run.tree.levels()) + " to 0",
         [&] { plan_global(run); });
   stage(run, progress, "local", "Algorithm 3 at the start room", [&] { plan_local(run); });
-  stage(run, progress, "control", std::to_string(config.runs) + " closed-loop runs x 3 policies",
+  stage(run, progress, "control",
+        std::to_string(config.runs) + " closed-loop runs x 3 policies" +
+            (config.strict_noise_scale > 0 ? " x 2 wall rules" : ""),
         [&] { run_closed_loop(run); });
   stage(run, progress, "figures", config.format, [&] { write_figures(run); });
   stage(run, progress, "summary", "", [&] {

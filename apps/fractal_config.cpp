@@ -185,6 +185,17 @@ const std::vector<Field>& fields() {
                               {0, 10, true, false}));
     t.push_back(numeric_field("runs", &C::runs, "Closed-loop runs per policy", {1, 100000}));
     t.push_back(numeric_field("run_seed", &C::run_seed, "Closed-loop noise seed", {0, 0}));
+    t.push_back(choice_field("collision", &C::collision,
+                             "Closed loop: a substep crossing a wall is discarded and counted "
+                             "(stay) or ends the run (fail)",
+                             {"stay", "fail"}));
+    t.push_back(numeric_field("noise_scale", &C::noise_scale,
+                              "Closed loop: simulated noise / sigma", {0, 10}));
+    t.push_back(
+        numeric_field("strict_noise_scale", &C::strict_noise_scale,
+                      "Closed loop: noise / sigma of the extra runs in which a wall contact "
+                      "ends the run (0 = skip)",
+                      {0, 10}));
     t.push_back(choice_field("format", &C::format, "Figure format", {"png", "svg", "pdf"}));
     return t;
   }();

@@ -54,6 +54,18 @@ struct FractalConfig {
   double tau_r = 0.05;         ///< re-planning period τ_r, (0, h k_RHC] (default 0.05)
   int runs = 100;              ///< closed-loop runs per policy, 1 … 100000 (default 100)
   std::uint64_t run_seed = 1;  ///< seed of the closed-loop noise
+  /// What a substep crossing a wall does in the closed loop (ClosedLoopOptions::collision):
+  /// "stay" (default: the substep is discarded and counted as a wall contact — the chain's own
+  /// wall model, whose transitions across walls are removed) or "fail" (the run ends as a
+  /// collision). With σ = 1 in rooms 0.9 wide the noise alone reaches a wall within 0.2 s on
+  /// average, so under "fail" no policy succeeds (measured 0/100, full resolution included).
+  std::string collision = "stay";
+  /// The simulated noise is noise_scale · σ, [0, 10] (ClosedLoopOptions::noise_scale); the
+  /// planner and the controller keep σ. Default 1: the model's SDE.
+  double noise_scale = 1.0;
+  /// A second closed-loop experiment in which a wall contact ends the run (collision = fail) for
+  /// all three policies, at simulated noise strict_noise_scale · σ, [0, 10]; 0 = skipped.
+  double strict_noise_scale = 0.25;
   // Output.
   std::string format = "png";  ///< figure format: "png", "svg" or "pdf"
 

@@ -26,9 +26,10 @@ dwplan_add_benchmark(tree_benchmark SOURCES tree_benchmark.cpp LIBS dwplan_tree)
 dwplan_add_benchmark(kronecker_benchmark SOURCES kronecker_benchmark.cpp LIBS dwplan_kronecker)
 
 # The fractal closed loop (issue 5): 100 seeded receding-horizon runs with the full-resolution z,
-# depths 1 and 2, wall contact = failure / stay; and the cost of one replan.
+# depths 1 and 2, wall contact = failure / stay; the three policies of `dwplan fractal` (full,
+# global level 8, global + local) side by side; and the cost of one replan.
 dwplan_add_benchmark(closed_loop_benchmark SOURCES closed_loop_benchmark.cpp
-  LIBS dwplan_control dwplan_planning)
+  LIBS dwplan_control dwplan_local dwplan_planning dwplan_tree)
 
 # Local planning (Algorithm 3) on the fractal task at level 8: errors before/after, occupancy
 # L1 difference, wavelets added (tree cached in $DWPLAN_LOCAL_TREE, default /tmp/local_tree.dwt).

@@ -14,6 +14,14 @@
 //   own answer for comparison: chain_hit_time and chain_cost, the expected first-passage time
 //   (h per step) and cost (h q + KL(P*‖P) per step) of the optimal chain P* into the goal disk,
 //   averaged over the first-step law from the start (sparse LU of I − P*_FF).
+// BM_ClosedLoopPolicy/<policy>: the three policies of `dwplan fractal` on the depth-2 task with its
+//   defaults (k_RHC = 10, τ_r = 0.05 s, CollisionPolicy::stay, DWPLAN_BENCH_RUNS runs, seed
+//   2017): 0 = full-resolution z, 1 = the global level-8 plan ẑ_8 (Algorithm 2, Bellman
+//   completion), 2 = global + local (LocalPlanner with stationary_share 0.04 and a Bellman
+//   region of ≤ 6 % of |X|, re-planned every k_LP = 256 chain steps). The tree is cached
+//   (bench::cached_tree). Counters as BM_ClosedLoop plus cost_ratio (mean cost over the
+//   full-resolution policy's, measured in the same process) and added_share (local: states
+//   re-solved at full resolution at the start, share of |X|).
 // BM_Replan/<depth>: one receding-horizon plan (p(·|x_cur), k_RHC − 1 sparse steps of P*, y_new,
 //   u*) from states cycling through the start room. Counter: law_nnz (support of Pr(x[k_RHC])).
 #include <benchmark/benchmark.h>
@@ -21,6 +29,7 @@
 #include <Eigen/SparseLU>
 
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <map>
 #include <memory>
@@ -29,8 +38,11 @@
 
 #include "dwplan/closed_loop.hpp"
 #include "dwplan/fractal_world.hpp"
+#include "dwplan/local_planner.hpp"
+#include "dwplan/multiscale_planner.hpp"
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/task.hpp"
+#include "planning_fixture.hpp"
 
 namespace {
 
@@ -44,6 +56,7 @@ struct FractalControl {
   EigenResult reference;
   std::unique_ptr<PassiveTransitionModel> model;
   ClosedLoopTask task;
+  Task chain_task;  // q on the samples, h
   double chain_hit_time = 0, chain_cost = 0;
   explicit FractalControl(int depth) : fw(make_fractal_world(options_for(depth))) {
     options.h = 0.01;
@@ -51,6 +64,7 @@ struct FractalControl {
     Task t;
     t.h = options.h;
     t.q = fw.cost(fw.states);
+    chain_task = t;
     const Eigen::VectorXd w = t.weights();
     QPOperator A(chain.P, w);
     EigenOptions eo;
@@ -115,22 +129,7 @@ int bench_runs() {
   return env ? std::max(1, std::atoi(env)) : 100;
 }
 
-void BM_ClosedLoop(benchmark::State& state) {
-  const int depth = static_cast<int>(state.range(0));
-  FractalControl& f = fixture(depth);
-  if (!f.reference.ok()) {
-    state.SkipWithError(("reference z not converged: " + f.reference.message).c_str());
-    return;
-  }
-  ClosedLoopOptions o;
-  o.collision = state.range(1) == 0 ? CollisionPolicy::fail : CollisionPolicy::stay;
-  o.record_trajectory = false;
-  const ClosedLoopSimulator sim(*f.model, o);
-  const int runs = bench_runs();
-  ClosedLoopResult r;
-  for (auto _ : state) {
-    r = sim.run_many(f.fw.start, fixed_policy(f.reference.z), f.task, runs, 2017);
-  }
+void set_stats_counters(benchmark::State& state, const ClosedLoopResult& r) {
   const ClosedLoopStats& s = r.stats;
   state.counters["success_rate"] = s.success_rate;
   state.counters["successes"] = s.successes;
@@ -147,11 +146,96 @@ void BM_ClosedLoop(benchmark::State& state) {
     end += run.time;
     replans += run.replans;
   }
-  state.counters["mean_end_time"] = end / runs;
+  state.counters["mean_end_time"] = end / std::max<std::size_t>(r.runs.size(), 1);
+  state.counters["replans_per_s"] = replans / std::max(r.seconds, 1e-9);
+}
+
+void BM_ClosedLoop(benchmark::State& state) {
+  const int depth = static_cast<int>(state.range(0));
+  FractalControl& f = fixture(depth);
+  if (!f.reference.ok()) {
+    state.SkipWithError(("reference z not converged: " + f.reference.message).c_str());
+    return;
+  }
+  ClosedLoopOptions o;
+  o.collision = state.range(1) == 0 ? CollisionPolicy::fail : CollisionPolicy::stay;
+  o.record_trajectory = false;
+  const ClosedLoopSimulator sim(*f.model, o);
+  const int runs = bench_runs();
+  ClosedLoopResult r;
+  for (auto _ : state) {
+    r = sim.run_many(f.fw.start, fixed_policy(f.reference.z), f.task, runs, 2017);
+  }
+  set_stats_counters(state, r);
   state.counters["chain_hit_time"] = f.chain_hit_time;
   state.counters["chain_cost"] = f.chain_cost;
-  state.counters["replans_per_s"] = replans / std::max(r.seconds, 1e-9);
   state.SetLabel(std::string("walls=") + to_string(o.collision) + " runs=" + std::to_string(runs));
+}
+
+// The depth-2 planners of BM_ClosedLoopPolicy, built once.
+struct FractalPolicies {
+  DiffusionWaveletTree tree;
+  PlanResult global;
+  std::unique_ptr<LocalPlanner> local;
+  double full_cost = 0;  // mean cost of the full-resolution policy, set by its run
+};
+
+FractalPolicies& policies(FractalControl& f) {
+  static std::unique_ptr<FractalPolicies> p = [&f] {
+    auto x = std::make_unique<FractalPolicies>();
+    x->tree = bench::cached_tree(f.chain.P, f.fw.states, "closed_loop_benchmark");
+    PlannerOptions po;
+    po.level = 8;
+    x->global = plan_multiscale(x->tree, f.chain.P, f.chain_task, po);
+    LocalPlanOptions lo;
+    lo.k_lp = 256;
+    lo.method = LocalMethod::bellman_region;
+    lo.stationary_share = 0.04;
+    lo.max_region_share = 0.06;
+    x->local = std::make_unique<LocalPlanner>(x->tree, f.chain.P, f.chain_task, x->global, lo);
+    return x;
+  }();
+  return *p;
+}
+
+void BM_ClosedLoopPolicy(benchmark::State& state) {
+  FractalControl& f = fixture(2);
+  if (!f.reference.ok()) {
+    state.SkipWithError(("reference z not converged: " + f.reference.message).c_str());
+    return;
+  }
+  FractalPolicies& p = policies(f);
+  ClosedLoopOptions o;
+  o.collision = CollisionPolicy::stay;
+  o.replan_interval = 0.05;
+  o.record_trajectory = false;
+  const ClosedLoopSimulator sim(*f.model, o);
+  const int policy = static_cast<int>(state.range(0));
+  const LocalPlanner& local = *p.local;
+  const PassiveTransitionModel& passive = *f.model;
+  const int every = static_cast<int>(std::lround(256 * f.options.h / sim.replan_interval()));
+  const PolicyFactory factory = policy == 0   ? fixed_policy(f.reference.z)
+                                : policy == 1 ? fixed_policy(p.global.z)
+                                              : periodic_policy(
+                                                    [&local, &passive](const Eigen::VectorXd& x) {
+                                                      return local.plan(passive(x)).solution.z;
+                                                    },
+                                                    every);
+  const int runs = bench_runs();
+  ClosedLoopResult r;
+  for (auto _ : state) r = sim.run_many(f.fw.start, factory, f.task, runs, 2017);
+  set_stats_counters(state, r);
+  if (policy == 0) p.full_cost = r.stats.mean_cost;
+  if (p.full_cost > 0) state.counters["cost_ratio"] = r.stats.mean_cost / p.full_cost;
+  if (policy == 2) {
+    const LocalPlanResult start = local.plan(passive(f.fw.start));
+    state.counters["added_share"] =
+        static_cast<double>(start.region_states +
+                            static_cast<std::int64_t>(local.stationary_states().size())) /
+        static_cast<double>(f.chain.P.rows());
+  }
+  static const char* names[] = {"full resolution", "global level 8", "global + local"};
+  state.SetLabel(std::string(names[policy]) + " runs=" + std::to_string(runs));
 }
 
 void BM_Replan(benchmark::State& state) {
@@ -182,6 +266,11 @@ void BM_Replan(benchmark::State& state) {
 
 BENCHMARK(BM_ClosedLoop)
     ->ArgsProduct({{1, 2}, {0, 1}})
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK(BM_ClosedLoopPolicy)  // policy 0 first: it sets the cost ratio's denominator
+    ->DenseRange(0, 2)
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();

@@ -4,8 +4,7 @@
 // centre of the furthest-left, uppermost room (fw.start; p_passive = the row of P of the nearest
 // sample). Reference z: shift-invert at 1e-12.
 //
-// The tree takes ~70 s to build: it is read from $DWPLAN_LOCAL_TREE (default
-// /tmp/local_tree.dwt) when that file holds the tree of this chain, else built and saved there.
+// The tree is cached in $DWPLAN_LOCAL_TREE (default /tmp/local_tree.dwt; bench::cached_tree).
 //
 // Counters (errors are means of |v − v̂|; "_off" after removing the weighted-median offset):
 //   d_before / d_after      weighted by the full-resolution occupancy d^{π*}
@@ -14,6 +13,8 @@
 //   near_before / near_after  uniform over the path rooms holding ≥ 1 % of d^{π*}
 //   l1_occupancy            ‖d_compressed − d_full‖₁
 //   wavelets, wavelet_frac  |Ψ_LP| and |Ψ_LP| / (|X| − |X_l|)
+//   region_states, stationary_states  full-resolution states of the robot's Bellman region and
+//                           of the stationary refinement (LocalPlanOptions::stationary_share)
 //   nonpositive             ẑ entries ≤ 0 after local planning (floored)
 #include <benchmark/benchmark.h>
 
@@ -33,7 +34,7 @@
 #include "dwplan/markov_chain.hpp"
 #include "dwplan/multiscale_planner.hpp"
 #include "dwplan/perron_solvers.hpp"
-#include "dwplan/tree_io.hpp"
+#include "planning_fixture.hpp"
 
 namespace {
 
@@ -61,24 +62,7 @@ Fixture& fixture() {
     ChainOptions co;
     SingleIntegrator dynamics(2, 1.0);
     x->chain = build_markov_chain(x->world.states, dynamics, &x->world.world, co);
-    const char* env = std::getenv("DWPLAN_LOCAL_TREE");
-    const std::string path = env ? env : "/tmp/local_tree.dwt";
-    bool loaded = false;
-    if (std::ifstream(path).good()) {
-      try {
-        x->tree = load_tree_for(path, x->chain.P);
-        loaded = true;
-      } catch (const InputError& e) {
-        std::fprintf(stderr, "local_planning_benchmark: %s; rebuilding\n", e.what());
-      }
-    }
-    if (!loaded) {
-      const Eigen::MatrixXd coords = x->world.states;
-      std::fprintf(stderr, "local_planning_benchmark: building the tree (~70 s) -> %s\n",
-                   path.c_str());
-      x->tree = DiffusionWaveletTree::build(x->chain.P, TreeOptions{}, &coords);
-      save_tree(x->tree, path);
-    }
+    x->tree = bench::cached_tree(x->chain.P, x->world.states, "local_planning_benchmark");
     x->task.h = co.h;
     x->task.q = x->world.cost(x->world.states);
     x->weights = x->task.weights();
@@ -128,13 +112,17 @@ Fixture& fixture() {
   return *f;
 }
 
-// Args: {K (0 = default), k_LP / 2^l, method (0 = augmented wavelets, 1 = Bellman region)}.
+// Args: {K (0 = default), k_LP / 2^l, method (0 = augmented wavelets, 1 = Bellman region),
+// stationary refinement share in % (0 = off; with it the region holds ≤ 6 % of |X| so that
+// both add ≤ 10 %, as in `dwplan fractal`)}.
 void BM_LocalPlan(benchmark::State& state) {
   Fixture& f = fixture();
   LocalPlanOptions o;
   o.method = state.range(2) == 0 ? LocalMethod::augmented_wavelets : LocalMethod::bellman_region;
   o.top_k = state.range(0);
   o.k_lp = static_cast<int>(state.range(1)) << kLevel;
+  o.stationary_share = static_cast<double>(state.range(3)) / 100;
+  if (o.stationary_share > 0) o.max_region_share = 0.1 - o.stationary_share;
   o.cold_start_reference = true;
   const auto t0 = std::chrono::steady_clock::now();
   const LocalPlanner planner(f.tree, f.chain.P, f.task, f.plan, o);
@@ -160,6 +148,7 @@ void BM_LocalPlan(benchmark::State& state) {
   const WeightedValueError na = weighted_value_error(f.v, r.solution.v, near);
   state.counters["K"] = static_cast<double>(r.selected.size());
   state.counters["region_states"] = static_cast<double>(r.region_states);
+  state.counters["stationary_states"] = static_cast<double>(planner.stationary_states().size());
   state.counters["k_lp"] = r.k_lp;
   state.counters["wavelet_frac"] =
       static_cast<double>(r.selected.size()) / static_cast<double>(r.candidate_wavelets);
@@ -183,12 +172,14 @@ void BM_LocalPlan(benchmark::State& state) {
   state.counters["compress_s"] = planner.compressed_chain().seconds;
 }
 BENCHMARK(BM_LocalPlan)
-    ->ArgsProduct({{0, 60, 120, 240}, {4}, {0}})
-    ->Args({120, 1, 0})
-    ->Args({120, 16, 0})
-    ->Args({0, 1, 1})
-    ->Args({0, 4, 1})
-    ->Args({0, 16, 1})
+    ->ArgsProduct({{0, 60, 120, 240}, {4}, {0}, {0}})
+    ->Args({120, 1, 0, 0})
+    ->Args({120, 16, 0, 0})
+    ->Args({0, 1, 1, 0})
+    ->Args({0, 4, 1, 0})
+    ->Args({0, 16, 1, 0})
+    ->Args({0, 1, 1, 4})  // the `dwplan fractal` default: refinement + region
+    ->Args({0, 4, 1, 4})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(1);
 

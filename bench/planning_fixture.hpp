@@ -4,15 +4,20 @@
 // → task q(x) of the world → exact reference by shift-invert at residual ≤ 1e-12.
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <memory>
+#include <string>
 #include <utility>
 
 #include "dwplan/diffusion_wavelet_tree.hpp"
 #include "dwplan/dynamics.hpp"
+#include "dwplan/error.hpp"
 #include "dwplan/fractal_world.hpp"
 #include "dwplan/markov_chain.hpp"
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/task.hpp"
+#include "dwplan/tree_io.hpp"
 
 namespace dwplan::bench {
 
@@ -61,6 +66,27 @@ inline std::unique_ptr<FractalPlanning> make_fractal_planning(int depth, double 
   eo.tolerance = 1e-12;
   f->reference = shift_invert(A, eo);
   return f;
+}
+
+/// The tree (default TreeOptions, with wavelets) of the chain P, cached in a file because the
+/// depth-2 tree takes about a minute: read from $DWPLAN_LOCAL_TREE (default /tmp/local_tree.dwt)
+/// when that file holds the tree of this chain (load_tree_for checks the fingerprint), else
+/// built and saved there. `who` names the benchmark in the messages on stderr.
+inline DiffusionWaveletTree cached_tree(const TransitionMatrix& P, const Eigen::MatrixXd& coords,
+                                        const char* who) {
+  const char* env = std::getenv("DWPLAN_LOCAL_TREE");
+  const std::string path = env ? env : "/tmp/local_tree.dwt";
+  if (std::ifstream(path).good()) {
+    try {
+      return load_tree_for(path, P);
+    } catch (const InputError& e) {
+      std::fprintf(stderr, "%s: %s; rebuilding\n", who, e.what());
+    }
+  }
+  std::fprintf(stderr, "%s: building the tree (~1 min) -> %s\n", who, path.c_str());
+  DiffusionWaveletTree tree = DiffusionWaveletTree::build(P, TreeOptions{}, &coords);
+  save_tree(tree, path);
+  return tree;
 }
 
 }  // namespace dwplan::bench

@@ -147,7 +147,23 @@ foreach(policy "full resolution" "global level 8" "global + local")
   if(NOT runs EQUAL 10 OR rate LESS 0 OR rate GREATER 1)
     message(FATAL_ERROR "fractal closed loop '${policy}': runs ${runs}, success_rate ${rate}")
   endif()
+  # The strict experiment (a wall contact ends the run, noise x strict_noise_scale): every run
+  # ends as a success, a collision, a timeout or a planning failure.
+  string(JSON sruns GET "${fractal_summary}" closed_loop collision_ends_the_run "${policy}" runs)
+  string(JSON sok GET "${fractal_summary}" closed_loop collision_ends_the_run "${policy}" successes)
+  string(JSON shit GET "${fractal_summary}" closed_loop collision_ends_the_run "${policy}"
+              collisions)
+  string(JSON sout GET "${fractal_summary}" closed_loop collision_ends_the_run "${policy}" timeouts)
+  string(JSON sfail GET "${fractal_summary}" closed_loop collision_ends_the_run "${policy}"
+              planning_failures)
+  math(EXPR send "${sok} + ${shit} + ${sout} + ${sfail}")
+  if(NOT sruns EQUAL 10 OR NOT send EQUAL 10)
+    message(FATAL_ERROR "fractal strict closed loop '${policy}': ${sruns} runs, ${sok} successes, "
+                        "${shit} collisions, ${sout} timeouts, ${sfail} planning failures")
+  endif()
 endforeach()
+string(JSON strict_rule GET "${fractal_summary}" closed_loop collision_ends_the_run collision_policy)
+expect_contains("${strict_rule}" "fail" "fractal strict closed loop rule")
 # Bad parameters are refused by name before any work: exit 2, no summary.json.
 file(WRITE ${WORK}/fractal_config.json "{\"h\": 0.01, \"sigmaa\": 2}")
 run_dwplan(2 out err fractal --config ${WORK}/fractal_config.json --out ${WORK}/fractal_bad1)
@@ -155,7 +171,10 @@ expect_contains("${err}" "sigmaa" "fractal config with an unknown key")
 run_dwplan(2 out err fractal --depth 1 --h 2 --out ${WORK}/fractal_bad2)
 expect_contains("${err}" "h = 2" "fractal --h out of range")
 expect_contains("${err}" "(0, 1]" "fractal --h out of range")
-if(EXISTS ${WORK}/fractal_bad1/summary.json OR EXISTS ${WORK}/fractal_bad2/summary.json)
+run_dwplan(2 out err fractal --depth 1 --collision bounce --out ${WORK}/fractal_bad3)
+expect_contains("${err}" "bounce" "fractal --collision not a wall rule")
+if(EXISTS ${WORK}/fractal_bad1/summary.json OR EXISTS ${WORK}/fractal_bad2/summary.json
+   OR EXISTS ${WORK}/fractal_bad3/summary.json)
   message(FATAL_ERROR "a refused fractal run left summary.json")
 endif()
 message(STATUS "cli tests passed")

@@ -367,6 +367,8 @@ TEST(FractalConfig, DefaultsAreThePapers) {
   EXPECT_EQ(c.k_rhc, 10);
   EXPECT_EQ(c.tau_r, 0.05);
   EXPECT_EQ(c.runs, 100);
+  EXPECT_EQ(c.collision, "stay");  // the chain's wall model (fractal_config.hpp)
+  EXPECT_EQ(c.noise_scale, 1.0);
   EXPECT_NO_THROW(c.validate());
 }
 
@@ -401,7 +403,9 @@ TEST(FractalConfig, RejectsOutOfRangeWithKeyValueAndBound) {
                          {R"({"eps": 0.7})", "eps", "0.7", "0.5"},
                          {R"({"figure_levels": [8, 99]})", "figure_levels", "99", "[0, 40]"},
                          {R"({"format": "gif"})", "format", "gif", "png"},
-                         {R"({"tau_r": 0.5})", "tau_r", "0.5", "h * k_rhc"}}) {
+                         {R"({"tau_r": 0.5})", "tau_r", "0.5", "h * k_rhc"},
+                         {R"({"collision": "bounce"})", "collision", "bounce", "stay"},
+                         {R"({"noise_scale": 11})", "noise_scale", "11", "[0, 10]"}}) {
     const std::string e = config_error(c.json);
     EXPECT_NE(e.find(c.key), std::string::npos) << c.json << " -> " << e;
     EXPECT_NE(e.find(c.value), std::string::npos) << c.json << " -> " << e;
