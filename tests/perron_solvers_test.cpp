@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 
 #include "dwplan/error.hpp"
 #include "dwplan/task.hpp"
@@ -60,6 +61,13 @@ EigenOptions tight() {
   o.tolerance = kTolerance;
   return o;
 }
+
+// The operators keep references, so building one from a temporary must not compile (it would
+// dangle: Task::weights() returns by value).
+static_assert(std::is_constructible_v<QPOperator, const TransitionMatrix&, const Eigen::VectorXd&>);
+static_assert(!std::is_constructible_v<QPOperator, const TransitionMatrix&, Eigen::VectorXd>);
+static_assert(!std::is_constructible_v<QPOperator, TransitionMatrix, const Eigen::VectorXd&>);
+static_assert(!std::is_constructible_v<SparseOperator, TransitionMatrix>);
 
 TEST(PerronSolvers, GeneralChainAgreesWithDenseEigenSolver) {
   for (std::uint64_t seed : {1u, 2u, 3u}) {

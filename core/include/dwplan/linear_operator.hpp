@@ -31,6 +31,11 @@ class QPOperator final : public LinearOperator {
   /// Throws InputError if P is not square, q_weights has the wrong size, or a weight is negative
   /// or non-finite. threads: 0 = all cores.
   QPOperator(const TransitionMatrix& P, const Eigen::VectorXd& q_weights, int threads = 0);
+  /// The operator keeps references: temporaries (e.g. `QPOperator(P, task.weights())`, which
+  /// returns by value) would dangle, so they do not compile. Store the weights first.
+  QPOperator(const TransitionMatrix& P, Eigen::VectorXd&& q_weights, int threads = 0) = delete;
+  QPOperator(TransitionMatrix&& P, const Eigen::VectorXd& q_weights, int threads = 0) = delete;
+  QPOperator(TransitionMatrix&& P, Eigen::VectorXd&& q_weights, int threads = 0) = delete;
   Eigen::Index rows() const override { return P_.rows(); }
   void perform_op(const double* x, double* y) const override;
   const TransitionMatrix& P() const { return P_; }
@@ -49,6 +54,7 @@ class SparseOperator final : public LinearOperator {
  public:
   /// Throws InputError if A is not square.
   explicit SparseOperator(const TransitionMatrix& A, int threads = 0);
+  SparseOperator(TransitionMatrix&& A, int threads = 0) = delete;  ///< would dangle
   Eigen::Index rows() const override { return A_.rows(); }
   void perform_op(const double* x, double* y) const override;
 
