@@ -40,6 +40,14 @@ if(DWPLAN_SANITIZE)
   target_compile_definitions(regression_tests PRIVATE DWPLAN_SANITIZED_BUILD)
 endif()
 
+# Localization of the scaling functions at the room and group levels (issue 3, paper Fig. 2).
+dwplan_add_test(localization_tests
+  SOURCES localization_test.cpp
+  LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world)
+if(DWPLAN_SANITIZE)
+  target_compile_definitions(localization_tests PRIVATE DWPLAN_SANITIZED_BUILD)
+endif()
+
 dwplan_add_test(local_tests
   SOURCES local_planner_test.cpp
   LIBS dwplan_local)
