@@ -26,7 +26,6 @@
 #include <iostream>
 #include <memory>
 #include <optional>
-#include <queue>
 #include <sstream>
 #include <stdexcept>
 #include <tuple>
@@ -219,27 +218,6 @@ void plan_global(FractalRun& run) {
   run.global = desirability_at(run, run.config.level);
 }
 
-// Rooms on the door path from the start room to the goal room (the room graph is a tree).
-std::vector<int> rooms_on_the_way(const FractalWorld& w) {
-  std::vector<int> parent(w.room_count(), -2);
-  std::queue<int> frontier;
-  frontier.push(w.start_room);
-  parent[w.start_room] = -1;
-  while (!frontier.empty()) {
-    const int r = frontier.front();
-    frontier.pop();
-    for (int n : w.room_neighbours[r])
-      if (parent[n] == -2) {
-        parent[n] = r;
-        frontier.push(n);
-      }
-  }
-  std::vector<int> path;
-  for (int r = w.goal_room; r >= 0; r = parent[r]) path.push_back(r);
-  std::reverse(path.begin(), path.end());
-  return path;
-}
-
 // |v − v̂ − c| with c the mean offset over all states (v is defined up to a constant).
 Eigen::VectorXd offset_error(const Eigen::VectorXd& v, const Eigen::VectorXd& v_hat) {
   const Eigen::VectorXd d = v - v_hat;
@@ -263,7 +241,7 @@ void plan_local(FractalRun& run) {
   const Eigen::VectorXd x_cur = w.start;
   const Eigen::SparseVector<double> p_passive = (*run.passive)(x_cur);
   const Eigen::VectorXd& v_before = run.plan_l.v;
-  run.path_rooms = rooms_on_the_way(w);
+  run.path_rooms = w.rooms_on_the_way();
   Eigen::VectorXd on_the_way = Eigen::VectorXd::Zero(run.chain.states.rows());
   for (Eigen::Index n = 0; n < on_the_way.size(); ++n)
     if (std::find(run.path_rooms.begin(), run.path_rooms.end(), w.room[n]) != run.path_rooms.end())

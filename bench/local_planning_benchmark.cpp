@@ -23,7 +23,6 @@
 #include <cstdlib>
 #include <fstream>
 #include <memory>
-#include <queue>
 #include <string>
 #include <vector>
 
@@ -83,25 +82,8 @@ Fixture& fixture() {
     x->p_passive.resize(x->chain.P.cols());
     for (TransitionMatrix::InnerIterator it(x->chain.P, start); it; ++it)
       x->p_passive.insert(it.index()) = it.value();
-    // Room path in the room tree (breadth-first search from the start room).
     const FractalWorld& w = x->world;
-    std::vector<int> prev(w.room_count(), -1);
-    std::queue<int> queue;
-    queue.push(w.start_room);
-    prev[w.start_room] = w.start_room;
-    while (!queue.empty()) {
-      const int r = queue.front();
-      queue.pop();
-      for (const int s : w.room_neighbours[r])
-        if (prev[s] < 0) {
-          prev[s] = r;
-          queue.push(s);
-        }
-    }
-    for (int r = w.goal_room;; r = prev[r]) {
-      x->path.insert(x->path.begin(), r);
-      if (r == w.start_room) break;
-    }
+    x->path = w.rooms_on_the_way();
     std::vector<char> on_path(w.room_count(), 0);
     for (const int r : x->path) on_path[r] = 1;
     x->path_weight.resize(w.states.rows());

@@ -51,6 +51,9 @@ endif()
 dwplan_add_test(local_tests
   SOURCES local_planner_test.cpp
   LIBS dwplan_local)
+if(DWPLAN_SANITIZE)
+  target_compile_definitions(local_tests PRIVATE DWPLAN_SANITIZED_BUILD)
+endif()
 
 # Figures (Cairo), the fractal command's configuration and progress (apps/, synthetic data).
 dwplan_add_test(figures_tests

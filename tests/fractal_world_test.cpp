@@ -2,6 +2,7 @@
 // start and goal, options, and the dataset file it must reproduce.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <deque>
@@ -234,6 +235,29 @@ TEST(FractalWorld, StartAndGoalAsDefined) {
     }
     EXPECT_EQ(fw.room_center(fw.goal_room), fw.goal_center);
     EXPECT_EQ(hops[fw.goal_room], ipow(3, depth) - 1);  // the whole middle row, as documented
+  }
+}
+
+// The path is a walk through doors from the start room to the goal room whose length is the hop
+// distance (so it is the tree's unique path), with no room twice.
+TEST(FractalWorld, RoomsOnTheWayAreTheDoorPath) {
+  for (int depth = 1; depth <= 3; ++depth) {
+    FractalOptions o = options_for(depth);
+    o.samples_per_room = 1;
+    const FractalWorld fw = make_fractal_world(o);
+    const std::vector<int> path = fw.rooms_on_the_way();
+    ASSERT_FALSE(path.empty());
+    EXPECT_EQ(path.front(), fw.start_room);
+    EXPECT_EQ(path.back(), fw.goal_room);
+    EXPECT_EQ(static_cast<int>(path.size()) - 1, hops_from(fw, fw.start_room)[fw.goal_room]);
+    for (std::size_t k = 1; k < path.size(); ++k) {
+      const std::vector<int>& next = fw.room_neighbours[path[k - 1]];
+      EXPECT_TRUE(std::binary_search(next.begin(), next.end(), path[k]))
+          << "rooms " << path[k - 1] << " and " << path[k] << " share no door";
+    }
+    std::vector<int> sorted = path;
+    std::sort(sorted.begin(), sorted.end());
+    EXPECT_EQ(std::adjacent_find(sorted.begin(), sorted.end()), sorted.end());
   }
 }
 

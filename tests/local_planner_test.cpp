@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <string>
 #include <vector>
@@ -697,6 +698,70 @@ TEST(StationaryRefinement, FractalDepthOneFixesTheValueScale) {
   EXPECT_TRUE((planner2.global_z().array() == planner.global_z().array()).all());
   EXPECT_TRUE(
       (planner2.plan(row_of(chain.P, start)).solution.z.array() == r.solution.z.array()).all());
+}
+
+// Issue 5's target on the paper's task (Fig. 5: 2,500 states, global plan at level 8, robot at
+// the centre of the furthest-left, uppermost room, here its nearest sample): local planning must
+// cut the mean |v − v̂| (weighted-median offset removed) by ≥ 50 % both under the occupancy
+// d^{π*} and on the rooms on the way to the goal, adding ≤ 10 % of |X|. Algorithm 3 as written
+// does not (it raises both: header of local_planner.hpp); the stationary refinement + Bellman
+// region of `dwplan fractal` does (measured: occupancy 0.169 → 0.033, rooms on the way
+// 0.336 → 0.130 with the continuous start state).
+TEST(StationaryRefinement, FractalDepth2MeetsTheFig5Target) {
+#ifdef DWPLAN_SANITIZED_BUILD
+  GTEST_SKIP() << "the depth-2 tree is too slow under ASan/UBSan; checked in Release";
+#endif
+  const FractalWorld fw = make_fractal_world(FractalOptions{});
+  ChainOptions co;
+  co.h = 0.01;
+  const SingleIntegrator dynamics(2, 1.0);
+  const MarkovChain chain = build_markov_chain(fw.states, dynamics, &fw.world, co);
+  const Eigen::MatrixXd coordinates = chain.states;
+  const DiffusionWaveletTree tree =
+      DiffusionWaveletTree::build(chain.P, TreeOptions{}, &coordinates);
+  Task task;
+  task.h = co.h;
+  task.q = fw.cost(fw.states);
+  const Eigen::VectorXd weights = task.weights();
+  QPOperator A(chain.P, weights);
+  EigenOptions eo;
+  eo.tolerance = 1e-12;
+  const EigenResult exact = shift_invert(A, eo);
+  ASSERT_TRUE(exact.ok()) << exact.message;
+  const Eigen::VectorXd v = value_from_desirability(exact.z);
+  PlannerOptions po;
+  po.level = 8;
+  const PlanResult plan = plan_multiscale(tree, chain.P, task, po);
+  LocalPlanOptions o;
+  o.method = LocalMethod::bellman_region;
+  o.k_lp = 256;
+  o.stationary_share = 0.04;
+  o.max_region_share = 0.06;
+  const LocalPlanner planner(tree, chain.P, task, plan, o);
+  Eigen::Index start = 0;
+  (chain.states.rowwise() - fw.start.transpose()).rowwise().squaredNorm().minCoeff(&start);
+  const LocalPlanResult r = planner.plan(row_of(chain.P, start));
+  const std::int64_t added =
+      r.region_states + static_cast<std::int64_t>(planner.stationary_states().size());
+  EXPECT_LE(added, chain.P.rows() / 10);
+
+  const std::vector<int> path = fw.rooms_on_the_way();
+  Eigen::VectorXd on_the_way = Eigen::VectorXd::Zero(chain.P.rows());
+  for (Eigen::Index n = 0; n < on_the_way.size(); ++n)
+    if (std::find(path.begin(), path.end(), fw.room[n]) != path.end()) on_the_way[n] = 1;
+  const Eigen::VectorXd occupancy = r.occupancy.cwiseMax(0.0);
+  const double d_before = weighted_value_error(v, plan.v, occupancy).mean_abs_offset;
+  const double d_after = weighted_value_error(v, r.solution.v, occupancy).mean_abs_offset;
+  const double way_before = weighted_value_error(v, plan.v, on_the_way).mean_abs_offset;
+  const double way_after = weighted_value_error(v, r.solution.v, on_the_way).mean_abs_offset;
+  RecordProperty("occupancy_error", std::to_string(d_before) + " -> " + std::to_string(d_after));
+  RecordProperty("on_the_way_error",
+                 std::to_string(way_before) + " -> " + std::to_string(way_after));
+  std::printf("added %lld states; occupancy-weighted %.3f -> %.3f, rooms on the way %.3f -> %.3f\n",
+              static_cast<long long>(added), d_before, d_after, way_before, way_after);
+  EXPECT_LE(d_after, 0.5 * d_before);
+  EXPECT_LE(way_after, 0.5 * way_before);
+  EXPECT_EQ(r.solution.nonpositive, 0);
 }
 
 TEST(WeightedValueError, RemovesTheWeightedMedianOffset) {

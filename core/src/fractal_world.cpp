@@ -345,4 +345,24 @@ FractalWorld make_fractal_world(const FractalOptions& options) {
   return fw;
 }
 
+std::vector<int> FractalWorld::rooms_on_the_way() const {
+  // Breadth-first search from the start room; parent −2 = not reached, −1 = the root.
+  std::vector<int> parent(static_cast<std::size_t>(room_count()), -2);
+  std::deque<int> frontier = {start_room};
+  parent[static_cast<std::size_t>(start_room)] = -1;
+  while (!frontier.empty()) {
+    const int r = frontier.front();
+    frontier.pop_front();
+    for (int n : room_neighbours[static_cast<std::size_t>(r)])
+      if (parent[static_cast<std::size_t>(n)] == -2) {
+        parent[static_cast<std::size_t>(n)] = r;
+        frontier.push_back(n);
+      }
+  }
+  std::vector<int> path;
+  for (int r = goal_room; r >= 0; r = parent[static_cast<std::size_t>(r)]) path.push_back(r);
+  std::reverse(path.begin(), path.end());
+  return path;
+}
+
 }  // namespace dwplan

@@ -90,6 +90,10 @@ struct FractalWorld {
   int room_count() const { return static_cast<int>(rooms.size()); }
   int group_count() const { return room_count() / 5; }
   Eigen::Vector2d room_center(int r) const;
+  /// The rooms on the door path from start_room to goal_room, both included, in walking order
+  /// (the room graph is a tree, so the path is unique): "the rooms on the way to the goal" of
+  /// the paper's Fig. 5.
+  std::vector<int> rooms_on_the_way() const;
   /// Room whose closed interior contains (x, y), or −1 (walls, doorways, outside rooms).
   int locate_room(double x, double y) const;
   /// State cost q(x): goal_cost within goal_radius of goal_center (closed disk), free_cost
