@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,7 @@
 #include "dwplan/fractal_world.hpp"
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/task.hpp"
+#include "fractal_task_fixture.hpp"
 
 namespace dwplan {
 namespace {
@@ -347,24 +349,12 @@ TEST(ClosedLoop, BadInputsThrowNamingTheField) {
 // handled as in the chain (CollisionPolicy::stay; with `fail` and σ = 1 every run collides within
 // a fraction of a second — see bench/closed_loop_benchmark.cpp).
 TEST(ClosedLoop, FractalDepthOneReachesTheGoal) {
-  FractalOptions fo;
-  fo.depth = 1;
-  const FractalWorld fw = make_fractal_world(fo);
-  ChainOptions co;
-  co.h = 0.01;
-  const SingleIntegrator dynamics(2, 1.0);
-  const MarkovChain chain = build_markov_chain(fw.states, dynamics, &fw.world, co);
-  Task task;
-  task.h = co.h;
-  task.q = fw.cost(fw.states);
-  const Eigen::VectorXd weights = task.weights();
-  QPOperator A(chain.P, weights);
-  EigenOptions eo;
-  eo.tolerance = 1e-12;
-  const EigenResult ref = shift_invert(A, eo);
+  const std::unique_ptr<FractalTask> f = make_fractal_task(1);
+  const FractalWorld& fw = f->world;
+  const EigenResult& ref = f->exact;
   ASSERT_TRUE(ref.ok()) << ref.message;
 
-  const PassiveTransitionModel model(chain, dynamics, &fw.world, co);
+  const PassiveTransitionModel model(f->chain, f->dynamics, &fw.world, f->chain_options);
   ClosedLoopOptions o;
   o.collision = CollisionPolicy::stay;
   o.time_limit = 60;

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -20,6 +21,7 @@
 #include "dwplan/multiscale_planner.hpp"
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/planning_metrics.hpp"
+#include "fractal_task_fixture.hpp"
 #include "planning_test_chains.hpp"
 
 namespace dwplan {
@@ -633,28 +635,17 @@ TEST_F(LocalPlannerTest, StationaryRefinementFixesTheGlobalPlanWhereTheChainSett
 // |λ̂ − λ| 4.2e-4 → 1.2e-4, RMS v error 0.215 → 0.164, expected steps to the goal from the start
 // room's centre 625 (exact), 892 (global), 720 (refined + Bellman region).
 TEST(StationaryRefinement, FractalDepthOneFixesTheValueScale) {
-  FractalOptions fo;
-  fo.depth = 1;
-  const FractalWorld fw = make_fractal_world(fo);
-  ChainOptions co;
-  co.h = 0.01;
-  co.threads = 1;
-  const SingleIntegrator dynamics(2, 1.0);
-  const MarkovChain chain = build_markov_chain(fw.states, dynamics, &fw.world, co);
+  const std::unique_ptr<FractalTask> f = make_fractal_task(1, 1);
+  const FractalWorld& fw = f->world;
+  const MarkovChain& chain = f->chain;
+  const Task& task = f->task;
+  const EigenResult& exact = f->exact;
+  ASSERT_TRUE(exact.ok()) << exact.message;
   TreeOptions to;
   to.threads = 1;
   const Eigen::MatrixXd coordinates = chain.states;
   const DiffusionWaveletTree tree = DiffusionWaveletTree::build(chain.P, to, &coordinates);
   ASSERT_GE(tree.levels(), 8);
-  Task task;
-  task.h = co.h;
-  task.q = fw.cost(fw.states);
-  const Eigen::VectorXd weights = task.weights();  // QPOperator keeps a reference
-  QPOperator A(chain.P, weights, 1);
-  EigenOptions eo;
-  eo.tolerance = 1e-12;
-  const EigenResult exact = shift_invert(A, eo);
-  ASSERT_TRUE(exact.ok()) << exact.message;
   PlannerOptions po;
   po.level = 8;
   po.threads = 1;
@@ -711,23 +702,15 @@ TEST(StationaryRefinement, FractalDepth2MeetsTheFig5Target) {
 #ifdef DWPLAN_SANITIZED_BUILD
   GTEST_SKIP() << "the depth-2 tree is too slow under ASan/UBSan; checked in Release";
 #endif
-  const FractalWorld fw = make_fractal_world(FractalOptions{});
-  ChainOptions co;
-  co.h = 0.01;
-  const SingleIntegrator dynamics(2, 1.0);
-  const MarkovChain chain = build_markov_chain(fw.states, dynamics, &fw.world, co);
+  const std::unique_ptr<FractalTask> f = make_fractal_task(2);
+  const FractalWorld& fw = f->world;
+  const MarkovChain& chain = f->chain;
+  const Task& task = f->task;
+  const EigenResult& exact = f->exact;
+  ASSERT_TRUE(exact.ok()) << exact.message;
   const Eigen::MatrixXd coordinates = chain.states;
   const DiffusionWaveletTree tree =
       DiffusionWaveletTree::build(chain.P, TreeOptions{}, &coordinates);
-  Task task;
-  task.h = co.h;
-  task.q = fw.cost(fw.states);
-  const Eigen::VectorXd weights = task.weights();
-  QPOperator A(chain.P, weights);
-  EigenOptions eo;
-  eo.tolerance = 1e-12;
-  const EigenResult exact = shift_invert(A, eo);
-  ASSERT_TRUE(exact.ok()) << exact.message;
   const Eigen::VectorXd v = value_from_desirability(exact.z);
   PlannerOptions po;
   po.level = 8;
