@@ -1,6 +1,7 @@
 // `dwplan plan`: phase (iii) — global planning on compressed MDPs (Algorithm 2) for a task on a
 // chain, against the exact full-resolution solution (shift-invert, residual ≤ 1e-12).
-// Writes DIR/z.csv, DIR/v.csv, DIR/v_hat_<j>.csv per written level and DIR/summary.json (last).
+// Writes DIR/z.csv, DIR/v.csv, DIR/v_hat_<j>.csv per written level, DIR/v_hat_refined.csv with
+// --stationary-share, and DIR/summary.json (last).
 #include <iomanip>
 #include <iostream>
 #include <memory>
@@ -12,8 +13,10 @@
 #include "dwplan/diffusion_wavelet_tree.hpp"
 #include "dwplan/error.hpp"
 #include "dwplan/linear_operator.hpp"
+#include "dwplan/local_planner.hpp"
 #include "dwplan/multiscale_planner.hpp"
 #include "dwplan/perron_solvers.hpp"
+#include "dwplan/planning_metrics.hpp"
 #include "dwplan/tree_io.hpp"
 #include "task_file.hpp"
 
@@ -31,6 +34,7 @@ struct PlanCommandOptions {
   std::string level_solver = "power";
   std::string nonpositive_policy = "bellman_completion";
   std::vector<int> write_levels;  ///< empty = every solved level
+  double stationary_share = 0;    ///< > 0: also the stationary refinement of the level-l plan
 };
 
 void write_column(const OutputDirectory& out, const std::string& name, const std::string& header,
@@ -39,6 +43,38 @@ void write_column(const OutputDirectory& out, const std::string& name, const std
     s << header << '\n' << std::setprecision(17);
     for (Eigen::Index i = 0; i < values.size(); ++i) s << values[i] << '\n';
   });
+}
+
+// Beyond the paper (LocalPlanOptions::stationary_share, dwplan/local_planner.hpp): the level-l
+// plan re-solved at full resolution on the states where its optimal chain settles, in one
+// eigenproblem on [Φ_l, e_R]. Writes v_hat_refined.csv; returns its summary entry.
+nlohmann::json refine_plan(const PlanCommandOptions& o, const DiffusionWaveletTree& tree,
+                           const TransitionMatrix& P, const Task& task, const PlanResult& plan,
+                           const EigenResult& exact, const OutputDirectory& out) {
+  LocalPlanOptions lo;
+  lo.method = LocalMethod::bellman_region;
+  lo.stationary_share = o.stationary_share;
+  lo.k_lp = 1 << plan.level;  // unused by the refinement; the smallest valid horizon
+  lo.tolerance = o.planner.tolerance;
+  lo.z_floor = o.planner.z_floor;
+  lo.nonpositive_policy = o.planner.nonpositive_policy;
+  lo.threads = o.common.threads;
+  const LocalPlanner refiner(tree, P, task, plan, lo);
+  const AugmentedSolution& r = refiner.refinement();
+  DWPLAN_REQUIRE(r.status == EigenStatus::converged,
+                 "--stationary-share: the refinement did not converge: " << r.message);
+  write_column(out, "v_hat_refined.csv", "v_hat", r.v);
+  const ValueErrors e = value_errors(value_from_desirability(exact.z), r.v);
+  return {{"share", o.stationary_share},
+          {"level", plan.level},
+          {"states", static_cast<std::int64_t>(refiner.stationary_states().size())},
+          {"dim", r.dim},
+          {"lambda", r.lambda},
+          {"lambda_error", eigenvalue_relative_error(exact.lambda, r.lambda)},
+          {"rms_v_error", e.rms},
+          {"max_v_error", e.max},
+          {"nonpositive", r.nonpositive},
+          {"seconds", refiner.setup_seconds()}};
 }
 
 Task make_task(const PlanCommandOptions& o, const ChainSource& source) {
@@ -100,6 +136,9 @@ void run_plan(PlanCommandOptions o) {
     write_column(out, "v_hat_" + std::to_string(j) + ".csv", "v_hat", fz.v);
   }
 
+  const nlohmann::json refined = o.stationary_share > 0
+                                     ? refine_plan(o, tree, P, task, plan, exact, out)
+                                     : nlohmann::json(nullptr);
   const nlohmann::json rows = to_json(table);
   const Eigen::VectorXd v = value_from_desirability(exact.z);
   nlohmann::json summary = {{"command", "plan"},
@@ -125,6 +164,7 @@ void run_plan(PlanCommandOptions o) {
                               {"total_cold_matvecs", plan.total_cold_matvecs}}},
                             {"tree_levels", tree.levels()},
                             {"levels", rows},
+                            {"stationary_refinement", refined},
                             {"wall_seconds", elapsed_seconds()}};
   out.write_text("summary.json", summary.dump(2) + "\n");
 
@@ -142,6 +182,11 @@ void run_plan(PlanCommandOptions o) {
                 << std::setw(8) << a.method << std::setw(9) << a.iterations << std::setw(9)
                 << a.cold_iterations << "\n";
     }
+    if (!refined.is_null())
+      std::cout << "  stationary refinement at level " << plan.level << ": +"
+                << refined["states"].get<std::int64_t>() << " states, lambda err "
+                << refined["lambda_error"].get<double>() << ", rms v err "
+                << refined["rms_v_error"].get<double>() << " (v_hat_refined.csv)\n";
     std::cout << "  wrote " << o.common.out
               << "/{z.csv, v.csv, q.csv, v_hat_<j>.csv, summary.json}\n";
   }
@@ -181,6 +226,15 @@ void add_plan_command(CLI::App& app) {
       ->capture_default_str();
   command->add_option("--write-levels", options->write_levels,
                       "Levels whose v_hat is written (default: all solved)");
+  command
+      ->add_option(
+          "--stationary-share", options->stationary_share,
+          "Also refine the level-l plan at full resolution on this share of the states "
+          "where its optimal chain settles (0 = off; needs a tree with wavelets). Fractal, "
+          "0.04: RMS v error level 8 0.40 -> 0.18, level 10 0.46 -> 0.19, but level 6 "
+          "0.50 -> 0.95; check stationary_refinement.rms_v_error in summary.json")
+      ->check(CLI::Range(0.0, 0.5))
+      ->capture_default_str();
   command->callback([options] { run_plan(*options); });
 }
 

@@ -79,6 +79,19 @@ string(JSON exact_status GET "${plan_summary}" exact status)
 if(NOT exact_status STREQUAL "converged")
   message(FATAL_ERROR "plan: exact solve status ${exact_status}")
 endif()
+# The stationary refinement of the level-5 plan: written, and its λ at least as accurate (to
+# rounding: a fine level can already be exact).
+run_dwplan(0 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60
+           --tree ${WORK}/tree/tree.dwt --level 5 --stationary-share 0.1 --out ${WORK}/plan_refined)
+expect_files(${WORK}/plan_refined v_hat_refined.csv summary.json)
+file(READ ${WORK}/plan_refined/summary.json refined_summary)
+string(JSON refined_states GET "${refined_summary}" stationary_refinement states)
+string(JSON refined_lambda_error GET "${refined_summary}" stationary_refinement lambda_error)
+string(JSON level5_lambda_error GET "${refined_summary}" levels 0 lambda_error)
+if(refined_states LESS 1 OR refined_lambda_error GREATER level5_lambda_error)
+  message(FATAL_ERROR "plan --stationary-share: ${refined_states} states, lambda error "
+                      "${refined_lambda_error} vs level 5's ${level5_lambda_error}")
+endif()
 # Level 0 of the planner is the full-resolution problem: its v error must be tiny.
 string(JSON rms0 GET "${plan_summary}" levels 0 rms_v_error)
 if(rms0 GREATER 1e-6)
