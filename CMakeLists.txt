@@ -108,6 +108,7 @@ dwplan_add_component(dwplan_control
 # Issue 6: Kronecker-structured operators and planning, the quadrotor's reduced model.
 dwplan_add_component(dwplan_kronecker
   SOURCES core/src/kronecker_operator.cpp core/src/kronecker_planner.cpp
+          core/src/kronecker_completion.cpp
           core/src/reduced_quadrotor.cpp core/src/quadrotor.cpp
           core/src/quadrotor_outer_loop.cpp core/src/quadrotor_tasks.cpp
   DEPENDS dwplan_planning dwplan_tree dwplan_chain dwplan_control)

@@ -4,13 +4,29 @@
 //             (reduced_quadrotor.hpp)
 //   plan      per task (quadrotor_tasks.hpp) and level: level 0 = full resolution (the
 //             Kronecker operator Q (P̄ ⊗ P̃), Arnoldi, tolerance 1e-10, through plan_kronecker
-//             with J = 0), level 4 = Algorithm 2 on the Kronecker bases Φ̄_4 ⊗ Φ̃_4
+//             with J = 0), level 4 = Algorithm 2 on the Kronecker bases Φ̄_4 ⊗ Φ̃_4, then (with
+//             the default --nonpositive-policy bellman_completion) the matrix-free Bellman
+//             completion of ẑ_4 = Φ_4 w_4 (kronecker_completion.hpp) on F = {ẑ_4 < r · max ẑ_4},
+//             r = --refine-below (default 0.1; 0 = only the entries below the floor 1e-12).
+//             Why r = 0.1: the level-4 projection's absolute error is ~0.1 max ẑ (measured on
+//             task 1: ẑ_4 = 0.12 where the full-resolution z = 5e-5, v errors of ±7 where
+//             v < 10), so only its high-desirability core near the goal is trustworthy; that
+//             core (8–11 % of the 40,000 states) is kept as boundary values, and the rest
+//             (89–92 %) is re-solved at full resolution with λ̂_4 (BiCGSTAB, 9–17 iterations,
+//             0.01–0.05 s). Measured closed-loop successes of 50 runs, task 1 / task 2, seeds
+//             1 and 2: r = 0 (floor only) 44, 37 / 20, 20; r = 0.03 47, 47 / 41, 41;
+//             r = 0.05 47, 49 / 48, 45; r = 0.1 50, 50 / 50, 48; r = 0.2 and 0.3 50, 50 /
+//             50, 50 (mean times at r = 0.1: 9.3 / 7.0 s, at r = 0.3: 6.9 / 5.5 s; level 0:
+//             6.2 / 4.8 s). Re-solving only the obstacle, leaving and nonpositive states
+//             (59–61 %) gave 50 / 25; adding the goal region to F makes λ̂_4 (10–12 % below λ)
+//             smaller than the Perron root of Q_F P_FF, after which the completion is no
+//             longer positive and the runs fail (0 / 0).
 //   control   per task and level, --runs seeded closed-loop runs of the 12-D quadrotor under
 //             the receding-horizon outer loop (quadrotor_outer_loop.hpp)
 //   figures   DIR/task<T>_level<L>.png (Fig. 7; quadrotor_figures.hpp)
 //   summary   DIR/summary.json last (its presence marks a finished run)
 #include <algorithm>
-#include <chrono>
+#include <cmath>
 #include <iomanip>
 #include <iostream>
 #include <memory>
@@ -23,6 +39,7 @@
 #include "dwplan/atomic_output.hpp"
 #include "dwplan/desirability_policy.hpp"
 #include "dwplan/error.hpp"
+#include "dwplan/kronecker_completion.hpp"
 #include "dwplan/kronecker_planner.hpp"
 #include "dwplan/quadrotor_outer_loop.hpp"
 #include "dwplan/quadrotor_tasks.hpp"
@@ -35,8 +52,6 @@
 namespace dwplan::cli {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
 struct QuadrotorConfig {
   int runs = 50;
   std::uint64_t seed = 1;
@@ -47,6 +62,7 @@ struct QuadrotorConfig {
   QuadrotorTaskCosts costs;
   std::string format = "png";
   std::string nonpositive = "bellman_completion";
+  double refine_below = 0.1;  // level > 0: re-solve ẑ_l < refine_below · max ẑ_l (0 = off)
 
   void validate() const {
     DWPLAN_REQUIRE(runs >= 1, "--runs = " << runs << " must be >= 1");
@@ -57,6 +73,8 @@ struct QuadrotorConfig {
     costs.validate();
     plot::parse_image_format(format);
     parse_nonpositive_policy(nonpositive.c_str());
+    DWPLAN_REQUIRE(std::isfinite(refine_below) && refine_below >= 0 && refine_below < 1,
+                   "--refine-below = " << refine_below << " must be in [0, 1)");
     loop.validate(ReducedAxisOptions::default_chain().h);  // before the long stages
   }
 };
@@ -67,6 +85,7 @@ struct LevelOutcome {
   Eigen::VectorXd z;  // the desirability the closed loop uses (plan.z or its completion)
   std::int64_t nonpositive = 0, floored = 0, completed = 0;
   double completion_seconds = 0;
+  KroneckerCompletion completion;  // how the Bellman completion went (level > 0)
   std::int64_t bases = 0;
   QuadrotorLoopResult loop;
   std::string figure;
@@ -86,7 +105,6 @@ struct QuadrotorRunState {
   ReducedAxisOptions axis_options;
   ReducedAxis x_axis, y_axis;
   std::unique_ptr<QuadrotorOuterLoop> loop;
-  TransitionMatrix P;  // explicit P̄ ⊗ P̃, formed only for the Bellman completion
   std::vector<TaskOutcome> tasks;
   std::vector<std::string> figures;
 };
@@ -140,24 +158,33 @@ void plan_tasks(QuadrotorRunState& run) {
       l.z = l.plan.z;
       l.nonpositive = l.plan.nonpositive;
       l.floored = l.plan.floored;
-      if (level > 0 && run.config.nonpositive == "bellman_completion" && l.plan.nonpositive > 0) {
+      if (level > 0 && run.config.nonpositive == "bellman_completion" &&
+          (l.plan.nonpositive > 0 || run.config.refine_below > 0)) {
         // The project's default nonpositive policy (desirability_policy.hpp), which the
-        // Kronecker planner leaves out: entries of ẑ_l = Φ_l w_l below the floor re-solved from
-        // the linear Bellman equation with the others fixed, on the explicit P̄ ⊗ P̃.
-        const auto t0 = Clock::now();
-        if (run.P.rows() == 0)
-          run.P = kronecker_matrix(
-              {KroneckerFactor(run.x_axis.chain.P), KroneckerFactor(run.y_axis.chain.P)});
+        // Kronecker planner leaves out: entries of ẑ_l = Φ_l w_l below the floor — and, with
+        // --refine-below r > 0, every entry below r · max ẑ_l — re-solved from the linear
+        // Bellman equation with the others fixed, matrix-free on P̄ ⊗ P̃
+        // (kronecker_completion.hpp; the header of this file says why r = 0.1).
         const Eigen::VectorXd raw =
             kronecker_apply(kronecker_basis(run.x_axis.tree, run.y_axis.tree, level),
                             l.plan.levels.front().w, run.common.threads);
-        const FlooredDesirability f = complete_desirability(
-            run.P, t.task.task.weights(), l.plan.lambda, raw, KroneckerPlannerOptions().z_floor);
+        KroneckerCompletionOptions co;
+        co.z_floor = KroneckerPlannerOptions().z_floor;
+        co.threads = run.common.threads;
+        co.resolve_below = run.config.refine_below;
+        l.completion = complete_desirability_kronecker(
+            {KroneckerFactor(run.x_axis.chain.P), KroneckerFactor(run.y_axis.chain.P)},
+            t.task.task.weights(), l.plan.lambda, raw, {}, co);
+        const FlooredDesirability& f = l.completion.desirability;
         l.z = f.z;
         l.nonpositive = f.nonpositive;
         l.floored = f.floored;
         l.completed = f.completed;
-        l.completion_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+        l.completion_seconds = l.completion.seconds;
+        if (l.completion.status != EigenStatus::converged)
+          std::cerr << "dwplan quadrotor: warning: task " << which << " level " << level
+                    << " Bellman completion is " << to_string(l.completion.status) << ": "
+                    << l.completion.message << "\n";
       }
       if (l.plan.status != EigenStatus::converged)
         std::cerr << "dwplan quadrotor: warning: task " << which << " level " << level
@@ -197,8 +224,9 @@ void write_figures(QuadrotorRunState& run) {
       const QuadrotorLoopStats& s = l.loop.stats;
       std::ostringstream title;
       title << "Task " << t.which << " (" << t.task.scenario.name.substr(8) << "), level "
-            << l.level << " (" << l.bases << " bases): " << s.successes << "/" << s.runs
-            << " reached the goal";
+            << l.level << " (" << l.bases << " bases";
+      if (l.completion.solved > 0) title << ", " << l.completion.solved << " states re-solved";
+      title << "): " << s.successes << "/" << s.runs << " reached the goal";
       d.title = title.str();
       for (int i = 0; i < np; ++i)
         for (int k = 0; k < np; ++k) {
@@ -257,6 +285,14 @@ nlohmann::json summary_json(const QuadrotorRunState& run) {
           {"floored", l.floored},
           {"completed", l.completed},
           {"completion_seconds", l.completion_seconds},
+          {"completion_status", to_string(l.completion.status)},
+          {"completion_method", l.completion.method},
+          {"completion_iterations", l.completion.iterations},
+          {"completion_residual", l.completion.residual},
+          {"refined_states", l.completion.solved},
+          {"refined_share", static_cast<double>(l.completion.solved) /
+                                static_cast<double>(std::max<Eigen::Index>(l.z.size(), 1))},
+          {"plan_total_seconds", l.plan.seconds + l.completion_seconds},
           {"runs", s.runs},
           {"success_rate", s.success_rate},
           {"successes", s.successes},
@@ -304,6 +340,8 @@ nlohmann::json summary_json(const QuadrotorRunState& run) {
             {"time_limit", o.time_limit},
             {"altitude", o.altitude},
             {"noise_scale", o.noise_scale},
+            {"nonpositive_policy", run.config.nonpositive},
+            {"refine_below", run.config.refine_below},
             {"sigma_velocity", run.loop->sigma_velocity()},
             {"sim_dt", o.sim.dt}}},
           {"threads", run.common.threads},
@@ -328,7 +366,8 @@ void print_report(const QuadrotorRunState& run) {
             << " states, k_RHC " << run.loop->options().rhc.k_rhc << " (tau " << run.loop->tau()
             << " s), tau_r " << run.loop->options().replan_interval << " s, sigma_v "
             << std::setprecision(3) << run.loop->sigma_velocity() << "\n";
-  std::cout << " task level  bases  success   mean time  mean path  plan s  lambda\n";
+  std::cout << " task level  bases  success   mean time  mean path  plan s  compl s  re-solved"
+               "  lambda\n";
   for (const TaskOutcome& t : run.tasks)
     for (const LevelOutcome& l : t.levels) {
       const QuadrotorLoopStats& s = l.loop.stats;
@@ -336,6 +375,7 @@ void print_report(const QuadrotorRunState& run) {
                 << std::setw(5) << s.successes << "/" << std::setw(3) << std::left << s.runs
                 << std::right << std::fixed << std::setprecision(2) << std::setw(10) << s.mean_time
                 << std::setw(11) << s.mean_path_length << std::setw(8) << l.plan.seconds
+                << std::setw(9) << l.completion_seconds << std::setw(11) << l.completion.solved
                 << std::defaultfloat << std::setprecision(6) << "  " << l.plan.lambda
                 << "  (obstacle " << s.obstacles << ", left " << s.left_arena << ", timeout "
                 << s.timeouts << ", failed " << s.planning_failures << ")\n";
@@ -416,6 +456,12 @@ void add_quadrotor_command(CLI::App& app) {
       ->add_option("--nonpositive-policy", c.nonpositive,
                    "Entries of the level-l plan below the floor: bellman_completion or "
                    "constant_floor")
+      ->capture_default_str();
+  command
+      ->add_option("--refine-below", c.refine_below,
+                   "Level l > 0 with bellman_completion: re-solve at full resolution (matrix-free "
+                   "Bellman completion) every state whose z_l is below this share of max z_l, "
+                   "the rest kept as boundary values; 0 = only the entries below the floor")
       ->capture_default_str();
   command->callback([common, config] { run_quadrotor(*common, *config); });
 }

@@ -11,6 +11,13 @@
 //                            coarsest level down to l, s = 1 level l alone (cold start);
 //                            a = 0 power iteration, 1 Arnoldi on the iterative levels;
 //                            counters |X_l|, λ error, v error vs the exact z.
+//  BM_Completion/E/r         the Bellman completion of the level-4 plan of the 40,000-state task
+//                            (kronecker_completion.hpp): E = 0 matrix-free (BiCGSTAB on the
+//                            Kronecker operator), E = 1 UMFPACK on the explicit P̄ ⊗ P̃
+//                            (desirability_policy.hpp; the product formed once, outside the
+//                            timing); r = resolve_below in % (0: the entries below the floor
+//                            only; 10: every entry below 0.1 max ẑ_4); counters |F|, BiCGSTAB
+//                            iterations, v error vs the exact z.
 //  BM_ThreeFactorSolve/S     the 8·10^6-state 3-D reduced model (x, y, z axes, 200 states each)
 //                            at full resolution with the three-factor operator; peak RSS.
 //
@@ -27,7 +34,9 @@
 #include <memory>
 #include <vector>
 
+#include "dwplan/desirability_policy.hpp"
 #include "dwplan/kronecker.hpp"
+#include "dwplan/kronecker_completion.hpp"
 #include "dwplan/kronecker_planner.hpp"
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/reduced_quadrotor.hpp"
@@ -281,6 +290,64 @@ BENCHMARK(BM_KroneckerPlan)
     ->Args({0, 0, 1})
     ->Args({2, 0, 1})
     ->Args({4, 0, 1})
+    ->Unit(benchmark::kMillisecond);
+
+void BM_Completion(benchmark::State& state) {
+  const bool explicit_product = state.range(0) == 1;
+  const double below = static_cast<double>(state.range(1)) / 100.0;
+  const Reference& ref = reference();
+  const ReducedAxis& a = axis(QuadrotorAxis::x, 200);
+  const ReducedAxis& b = axis(QuadrotorAxis::y, 200);
+  static const std::vector<KroneckerFactor> factors = {KroneckerFactor(a.chain.P),
+                                                       KroneckerFactor(b.chain.P)};
+  static const PlanResult plan = [&] {
+    KroneckerPlannerOptions po;
+    po.level = 4;
+    po.threads = threads();
+    return plan_kronecker(a.chain.P, a.tree, b.chain.P, b.tree, ref.task, po);
+  }();
+  static const Eigen::VectorXd raw =
+      kronecker_apply(kronecker_basis(a.tree, b.tree, 4), plan.levels.front().w, threads());
+  KroneckerCompletionOptions co;
+  co.threads = threads();
+  co.resolve_below = below;
+  FlooredDesirability d;
+  std::int64_t solved = 0, iterations = 0;
+  if (explicit_product) {
+    static const TransitionMatrix P = kronecker_matrix(factors);
+    // The same F as the matrix-free run: below max(floor, r) after the sign fix and scaling.
+    const Eigen::VectorXd zn = (raw.sum() < 0 ? Eigen::VectorXd(-raw) : raw) /
+                               (raw.sum() < 0 ? -raw.minCoeff() : raw.maxCoeff());
+    std::vector<char> region(static_cast<std::size_t>(zn.size()), 0);
+    for (Eigen::Index n = 0; n < zn.size(); ++n)
+      region[static_cast<std::size_t>(n)] = zn[n] < std::max(co.z_floor, below);
+    for (auto _ : state) {
+      d = complete_desirability_on(P, ref.task.weights(), plan.lambda, raw, region, co.z_floor);
+      benchmark::DoNotOptimize(d.z.data());
+    }
+    solved = d.completed + d.floored;
+  } else {
+    KroneckerCompletion k;
+    for (auto _ : state) {
+      k = complete_desirability_kronecker(factors, ref.task.weights(), plan.lambda, raw, {}, co);
+      benchmark::DoNotOptimize(k.desirability.z.data());
+    }
+    d = k.desirability;
+    solved = k.solved;
+    iterations = k.iterations;
+    state.SetLabel(to_string(k.status));
+    state.counters["residual"] = k.residual;
+  }
+  accuracy_counters(state, plan.lambda, d.z);
+  state.counters["solved"] = static_cast<double>(solved);
+  state.counters["iterations"] = static_cast<double>(iterations);
+  state.counters["floored"] = static_cast<double>(d.floored);
+}
+BENCHMARK(BM_Completion)
+    ->Args({0, 0})
+    ->Args({1, 0})
+    ->Args({0, 10})
+    ->Args({1, 10})
     ->Unit(benchmark::kMillisecond);
 
 // The 3-D reduced model: (x, v_x) ⊗ (y, v_y) ⊗ (z, v_z), 8·10^6 states. Cost: goal ball at

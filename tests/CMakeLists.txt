@@ -70,6 +70,11 @@ dwplan_add_test(control_tests
   SOURCES control_test.cpp closed_loop_test.cpp
   LIBS dwplan_control dwplan_planning)
 
+# The matrix-free Bellman completion on a Kronecker chain vs UMFPACK on the product (issue 6).
+dwplan_add_test(kronecker_completion_tests
+  SOURCES kronecker_completion_test.cpp
+  LIBS dwplan_kronecker)
+
 # The quadrotor's outer loop on the Kronecker chain and its 12-D closed loop (issue 6).
 dwplan_add_test(quadrotor_loop_tests
   SOURCES quadrotor_closed_loop_test.cpp

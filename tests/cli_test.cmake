@@ -215,8 +215,9 @@ run_dwplan(2 out err fractal --depth 1 --runs 2 --seed 2 --tree ${WORK}/fractal_
 expect_contains("${err}" "fingerprint" "fractal --tree of another chain")
 message(STATUS "fractal --tree tests passed")
 # dwplan quadrotor (issue 6): a short run writes summary.json with a success rate per task and
-# level and the Fig. 7 PNGs; a bad option is refused by name.
-run_dwplan(0 out err quadrotor --runs 3 --tasks 1 --time-limit 20 --nonpositive-policy constant_floor
+# level and the Fig. 7 PNGs, and (default policy) the level-4 refinement's re-solved states and
+# its converged matrix-free completion; a bad option is refused by name.
+run_dwplan(0 out err quadrotor --runs 3 --tasks 1 --time-limit 20
            --quiet --threads 2
            --out ${WORK}/quadrotor)
 expect_files(${WORK}/quadrotor summary.json task1_level0.png task1_level4.png)
@@ -228,9 +229,19 @@ foreach(level level_0 level_4)
     message(FATAL_ERROR "quadrotor ${level}: runs ${runs}, success_rate ${rate}")
   endif()
 endforeach()
+string(JSON refine_below GET "${quadrotor_summary}" parameters refine_below)
+string(JSON refined GET "${quadrotor_summary}" tasks task1 levels level_4 refined_states)
+string(JSON completion GET "${quadrotor_summary}" tasks task1 levels level_4 completion_status)
+if(NOT refine_below EQUAL 0.1 OR refined LESS 1000 OR refined GREATER 40000
+   OR NOT completion STREQUAL "converged")
+  message(FATAL_ERROR "quadrotor refinement: refine_below ${refine_below}, refined_states "
+                      "${refined}, completion_status ${completion}")
+endif()
 run_dwplan(2 out err quadrotor --runs 3 --k-rhc 0 --out ${WORK}/quadrotor_bad)
 expect_contains("${err}" "k_rhc" "quadrotor --k-rhc 0")
 if(EXISTS ${WORK}/quadrotor_bad/summary.json)
   message(FATAL_ERROR "a refused quadrotor run left summary.json")
 endif()
+run_dwplan(2 out err quadrotor --runs 3 --refine-below 1 --out ${WORK}/quadrotor_bad)
+expect_contains("${err}" "--refine-below = 1" "quadrotor --refine-below 1")
 message(STATUS "quadrotor cli tests passed")

@@ -9,10 +9,7 @@
 #include "dwplan/error.hpp"
 
 namespace dwplan {
-namespace {
-
-// Sign fix and max-normalization shared by both policies.
-Eigen::VectorXd normalized(const Eigen::VectorXd& z_raw, double z_floor) {
+Eigen::VectorXd normalize_desirability(const Eigen::VectorXd& z_raw, double z_floor) {
   DWPLAN_REQUIRE(z_floor > 0 && z_floor < 1, "z_floor = " << z_floor << " must be in (0, 1)");
   DWPLAN_REQUIRE(z_raw.size() > 0 && z_raw.allFinite(), "desirability is empty or not finite");
   Eigen::VectorXd z = z_raw.sum() < 0 ? Eigen::VectorXd(-z_raw) : z_raw;
@@ -21,7 +18,7 @@ Eigen::VectorXd normalized(const Eigen::VectorXd& z_raw, double z_floor) {
   return z / zmax;
 }
 
-void finish(FlooredDesirability& out, double z_floor) {
+void finish_floored(FlooredDesirability& out, double z_floor) {
   out.v.resize(out.z.size());
   for (Eigen::Index n = 0; n < out.z.size(); ++n) {
     if (!(out.z[n] >= z_floor)) {  // also catches NaN from a failed completion
@@ -31,8 +28,6 @@ void finish(FlooredDesirability& out, double z_floor) {
     out.v[n] = -std::log(out.z[n]);
   }
 }
-
-}  // namespace
 
 const char* to_string(NonpositivePolicy policy) {
   return policy == NonpositivePolicy::constant_floor ? "constant_floor" : "bellman_completion";
@@ -49,10 +44,10 @@ NonpositivePolicy parse_nonpositive_policy(const char* name) {
 
 FlooredDesirability floor_desirability(const Eigen::VectorXd& z_raw, double z_floor) {
   FlooredDesirability out;
-  out.z = normalized(z_raw, z_floor);
+  out.z = normalize_desirability(z_raw, z_floor);
   for (Eigen::Index n = 0; n < out.z.size(); ++n)
     if (out.z[n] <= 0) ++out.nonpositive;
-  finish(out, z_floor);
+  finish_floored(out, z_floor);
   return out;
 }
 
@@ -77,7 +72,7 @@ FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
   DWPLAN_REQUIRE(std::isfinite(lambda_hat) && lambda_hat > 0,
                  "complete_desirability: lambda_hat = " << lambda_hat << " must be > 0");
   FlooredDesirability out;
-  out.z = normalized(z_raw, z_floor);
+  out.z = normalize_desirability(z_raw, z_floor);
 
   // F = the region and the entries below the floor, numbered in state order.
   std::vector<Eigen::Index> position(static_cast<std::size_t>(N), -1);
@@ -89,7 +84,7 @@ FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
   }
   if (m == N) {
     // Nothing left to serve as boundary values: keep the projection (floored below).
-    finish(out, z_floor);
+    finish_floored(out, z_floor);
     return out;
   }
   if (m > 0) {
@@ -120,14 +115,14 @@ FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
       const Eigen::Index row = position[static_cast<std::size_t>(n)];
       if (row < 0) continue;
       const double value = zF.size() == m ? zF[row] : 0.0;
-      out.z[n] = std::isfinite(value) && value > 0 ? value : 0.0;  // 0: floored by finish()
+      out.z[n] = std::isfinite(value) && value > 0 ? value : 0.0;  // 0: floored by finish_floored()
     }
     const double zmax = out.z.maxCoeff();
     if (zmax > 1) out.z /= zmax;  // a region holding the old maximum may exceed it
     for (Eigen::Index n = 0; n < N; ++n)
       if (position[static_cast<std::size_t>(n)] >= 0 && out.z[n] >= z_floor) ++out.completed;
   }
-  finish(out, z_floor);
+  finish_floored(out, z_floor);
   return out;
 }
 

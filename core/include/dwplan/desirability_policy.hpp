@@ -48,6 +48,14 @@ struct FlooredDesirability {
   std::int64_t completed = 0;    ///< entries re-solved by the Bellman completion
 };
 
+/// The common first step: the sign fix (Σ ẑ > 0) and scaling to max ẑ = 1. InputError unless
+/// z_floor is in (0, 1), z_raw is non-empty and finite and has a positive entry after the fix.
+Eigen::VectorXd normalize_desirability(const Eigen::VectorXd& z_raw, double z_floor);
+
+/// The common last step: entries of out.z below z_floor (or NaN) are raised to z_floor and
+/// counted in out.floored; out.v = −log out.z.
+void finish_floored(FlooredDesirability& out, double z_floor);
+
 /// Constant floor. z_raw finite and not all ≤ 0 after the sign fix, z_floor in (0, 1), else
 /// InputError.
 FlooredDesirability floor_desirability(const Eigen::VectorXd& z_raw, double z_floor);
