@@ -406,7 +406,9 @@ nlohmann::json policy_runs_json(const std::vector<FractalRun::PolicyRuns>& runs)
                    {"mean_wall_contacts", s.mean_contacts},
                    {"seconds", p.result.seconds}};
   }
-  if (runs.size() == 3 && runs[0].result.stats.mean_cost > 0)
+  // Mean costs are over successful runs: a ratio needs successes on both sides.
+  if (runs.size() == 3 && runs[0].result.stats.successes > 0 &&
+      runs[2].result.stats.successes > 0 && runs[0].result.stats.mean_cost > 0)
     out["cost_ratio_local_vs_full"] =
         runs[2].result.stats.mean_cost / runs[0].result.stats.mean_cost;
   return out;
