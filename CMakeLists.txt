@@ -91,7 +91,7 @@ dwplan_add_component(dwplan_planning
 # Phase (ii): the diffusion wavelet tree, blocked sparse QR per level, save/load, localization.
 dwplan_add_component(dwplan_tree
   SOURCES core/src/diffusion_wavelet_tree.cpp core/src/tree_io.cpp core/src/localization.cpp
-          kernels/src/sparse_qr.cpp
+          kernels/src/sparse_qr.cpp kernels/src/singular_value_count.cpp
   DEPENDS dwplan_chain Eigen3::Eigen TBB::tbb SuiteSparse::SPQR)
 
 # Phase (iv): local planning (Algorithm 3): optimal transition, occupancy, wavelet scores,

@@ -47,6 +47,8 @@ void run_tree(const TreeCommandOptions& o) {
                             {"wavelet_dim", l.wavelet_dim},
                             {"nnz_operator", l.nnz_operator},
                             {"nnz_basis_change", l.nnz_basis_change},
+                            {"rank_count", l.rank_count},
+                            {"identity_basis", l.identity_basis},
                             {"nnz_wavelets", l.nnz_wavelets},
                             {"nnz_scaling", l.nnz_scaling},
                             {"precision", l.precision},

@@ -10,11 +10,13 @@
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <limits>
 #include <random>
 #include <string>
 
 #include "dwplan/diffusion_wavelet_tree.hpp"
 #include "dwplan/error.hpp"
+#include "dwplan/kernels/singular_value_count.hpp"
 #include "dwplan/kernels/sparse_qr.hpp"
 #include "dwplan/tree_io.hpp"
 
@@ -119,7 +121,8 @@ TEST(DiffusionWaveletTree, GuaranteesOnGaussianWalk1D) {
   const Eigen::MatrixXd X = grid_1d(300, 6.0);
   const TransitionMatrix P = gaussian_chain(X, 0.1);
   TreeOptions opt;
-  opt.block_size = 32;  // many blocks and separators even on a small chain
+  opt.block_size = 32;           // many blocks and separators even on a small chain
+  opt.count_rank_first = false;  // level 0 (full rank) runs the blocked QR too
   const DiffusionWaveletTree tree = DiffusionWaveletTree::build(P, opt, &X);
   expect_tree_guarantees(tree, 1.1);
   EXPECT_EQ(tree.summary().stop_reason, "stop_dim");
@@ -497,6 +500,98 @@ TEST(SparseQr, DenseKernelsMatchTheSparseDefinitions) {
   EXPECT_LT(kernels::max_abs_cross(W, Q, 1), 1e-12);
 }
 
+// ---- Singular value count (the tree's rank_count) ----------------------------------------
+
+/// Number of singular values ≥ tau by a dense SVD (the reference).
+std::int64_t svd_count(const Eigen::MatrixXd& A, double tau) {
+  const Eigen::VectorXd s = Eigen::JacobiSVD<Eigen::MatrixXd>(A).singularValues();
+  return static_cast<std::int64_t>((s.array() >= tau).count());
+}
+
+TEST(SingularValueCount, MatchesTheSvdOnAKnownSpectrum) {
+  // A = U diag(s) Vᵀ (60 × 40), s geometric from 1 down to 1e-6: every threshold between two
+  // singular values must give the exact count, including 0 and all 40.
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g;
+  const Eigen::MatrixXd U = Eigen::HouseholderQR<Eigen::MatrixXd>(
+                                Eigen::MatrixXd::NullaryExpr(60, 40, [&] { return g(rng); }))
+                                .householderQ() *
+                            Eigen::MatrixXd::Identity(60, 40);
+  const Eigen::MatrixXd V =
+      Eigen::HouseholderQR<Eigen::MatrixXd>(Eigen::MatrixXd::NullaryExpr(40, 40, [&] {
+        return g(rng);
+      })).householderQ();
+  Eigen::VectorXd s(40);
+  for (int k = 0; k < 40; ++k) s[k] = std::pow(10.0, -6.0 * k / 39);
+  const Eigen::MatrixXd A = U * s.asDiagonal() * V.transpose();
+  const SparseMatrixD As = A.sparseView();
+  for (int k = 0; k <= 40; ++k) {
+    // Halfway (geometrically) between s[k-1] and s[k]; above s[0] and below s[39] at the ends.
+    const double tau = k == 0 ? 2.0 : k == 40 ? 0.5e-6 : std::sqrt(s[k - 1] * s[k]);
+    SCOPED_TRACE("tau = " + std::to_string(tau));
+    EXPECT_EQ(kernels::count_singular_values_at_least(As, tau), k);
+  }
+}
+
+TEST(SingularValueCount, MatchesTheSvdOnChainOperators) {
+  // T = Pᵀ of a 2-D Gaussian walk and its square (the tree's levels 0 and 1), thresholds at
+  // the tree's τ for several ε; thresholds within 1 % of a singular value are skipped.
+  const Eigen::MatrixXd X = grid_2d(12, 1.2);
+  SparseMatrixD T = gaussian_chain(X, 0.12).transpose();
+  for (int level = 0; level < 2; ++level) {
+    const Eigen::MatrixXd Td(T);
+    const Eigen::VectorXd sv = Eigen::JacobiSVD<Eigen::MatrixXd>(Td).singularValues();
+    int checked = 0;
+    for (double eps : {1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6}) {
+      const double tau = eps * T.norm() / std::sqrt(static_cast<double>(T.cols()));
+      if (((sv.array() / tau - 1).abs() < 0.01).any()) continue;
+      SCOPED_TRACE("level " + std::to_string(level) + ", eps " + std::to_string(eps));
+      EXPECT_EQ(kernels::count_singular_values_at_least(T, tau), svd_count(Td, tau));
+      ++checked;
+    }
+    EXPECT_GE(checked, 4);
+    T = SparseMatrixD(T * T);
+  }
+}
+
+TEST(SingularValueCount, RefusesThresholdsBelowItsAccuracyAndRejectsBadInput) {
+  const SparseMatrixD T = gaussian_chain(grid_1d(50, 2.0), 0.1).transpose();
+  EXPECT_EQ(kernels::count_singular_values_at_least(T, 1e-12), -1);  // below ~1e-7 ‖T‖₂
+  EXPECT_EQ(kernels::count_singular_values_at_least(SparseMatrixD(30, 0), 1e-3), 0);
+  EXPECT_THROW(kernels::count_singular_values_at_least(T, 0.0), InputError);
+  EXPECT_THROW(kernels::count_singular_values_at_least(T, std::nan("")), InputError);
+  SparseMatrixD bad = T;
+  bad.coeffRef(3, 3) = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(kernels::count_singular_values_at_least(bad, 1e-3), InputError);
+}
+
+TEST(DiffusionWaveletTree, CountingTheRankFirstSkipsOnlyQrsThatWouldGiveTheIdentity) {
+  // The count may skip a level's QR only where the QR would have kept the identity: the trees
+  // built with and without it are identical, and the skip really happened at the fine levels.
+  const Eigen::MatrixXd X = grid_2d(16, 1.6);
+  const TransitionMatrix P = gaussian_chain(X, 0.1);
+  TreeOptions opt;
+  opt.block_size = 64;
+  opt.count_rank_first = false;
+  const DiffusionWaveletTree plain = DiffusionWaveletTree::build(P, opt, &X);
+  opt.count_rank_first = true;
+  const DiffusionWaveletTree counted = DiffusionWaveletTree::build(P, opt, &X);
+  expect_identical_trees(plain, counted);
+  int skipped = 0;
+  for (const TreeLevelSummary& s : counted.summary().levels) {
+    if (s.level == counted.levels()) break;
+    SCOPED_TRACE("level " + std::to_string(s.level));
+    const bool skip = static_cast<double>(s.rank_count) >= opt.identity_rank_ratio * s.dim;
+    if (skip) {
+      EXPECT_TRUE(s.identity_basis);
+      ++skipped;
+    }
+    EXPECT_EQ(plain.summary().levels[s.level].rank_count, -1);
+  }
+  EXPECT_GE(skipped, 1);
+  EXPECT_TRUE(counted.summary().levels[0].identity_basis);
+}
+
 // ---- Save / load ----------------------------------------------------------------------------
 
 class TreeIoTest : public ::testing::Test {
@@ -539,6 +634,9 @@ TEST_F(TreeIoTest, RoundTripIsExact) {
   EXPECT_EQ(loaded.summary().levels.size(), tree_.summary().levels.size());
   EXPECT_EQ(loaded.summary().levels[0].precision, tree_.summary().levels[0].precision);
   EXPECT_EQ(loaded.options().precision, tree_.options().precision);
+  EXPECT_EQ(loaded.options().count_rank_first, tree_.options().count_rank_first);
+  for (std::size_t j = 0; j < tree_.summary().levels.size(); ++j)
+    EXPECT_EQ(loaded.summary().levels[j].rank_count, tree_.summary().levels[j].rank_count);
 }
 
 TEST_F(TreeIoTest, DifferentChainIsAnError) {

@@ -7,6 +7,7 @@
 
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/parallel.hpp"
+#include "dwplan/kernels/singular_value_count.hpp"
 #include "dwplan/tree_io.hpp"
 
 namespace dwplan {
@@ -159,8 +160,15 @@ DiffusionWaveletTree DiffusionWaveletTree::build(const TransitionMatrix& P,
     s.nnz_scaling = tree.scaling_[j].nonZeros();
     s.tolerance = options.precision * Tj.norm() / std::sqrt(static_cast<double>(nj));
 
-    // Algorithm 1, line 2: [Φ_{j+1}]_{Φ_j} ← SparseQR(T_j, ε).
+    // Algorithm 1, line 2: [Φ_{j+1}]_{Φ_j} ← SparseQR(T_j, ε), unless a count of T_j's singular
+    // values ≥ τ_j shows that the level would not compress (then the QR's result would be
+    // replaced by the identity below anyway).
     auto t0 = Clock::now();
+    const auto identity_rank =
+        static_cast<std::int64_t>(std::ceil(options.identity_rank_ratio * static_cast<double>(nj)));
+    if (options.count_rank_first)
+      s.rank_count = kernels::count_singular_values_at_least(Tj, s.tolerance);
+    const bool counted_uncompressed = s.rank_count >= identity_rank;
     kernels::SparseQrOptions qo;
     qo.engine = options.engine;
     qo.tolerance = s.tolerance;
@@ -169,9 +177,12 @@ DiffusionWaveletTree DiffusionWaveletTree::build(const TransitionMatrix& P,
     qo.threads = options.threads;
     // The identity replaces any result of rank ≥ ratio·|X_j|, so the QR may stop once it has
     // found that many directions (saves most of the work at the near-full-rank fine levels).
-    qo.stop_rank =
-        static_cast<std::int64_t>(std::ceil(options.identity_rank_ratio * static_cast<double>(nj)));
-    kernels::SparseQrResult qr = kernels::blocked_sparse_qr(Tj, X, qo);
+    qo.stop_rank = identity_rank;
+    kernels::SparseQrResult qr;
+    if (counted_uncompressed)
+      qr.stopped = true;
+    else
+      qr = kernels::blocked_sparse_qr(Tj, X, qo);
     if (qr.stopped ||
         static_cast<double>(qr.Q.cols()) >= options.identity_rank_ratio * static_cast<double>(nj)) {
       // (Almost) no compression at this level: keep V_{j+1} = V_j with the identity, the most

@@ -127,8 +127,9 @@ class Reader {
 void put_level(Writer& w, const TreeLevelSummary& s) {
   w.put<std::int32_t>(s.level);
   w.put<std::uint8_t>(s.identity_basis ? 1 : 0);
-  for (std::int64_t v : {s.dim, s.next_dim, s.wavelet_dim, s.nnz_operator, s.nnz_basis_change,
-                         s.nnz_wavelets, s.nnz_scaling, s.blocks, s.separator_columns})
+  for (std::int64_t v :
+       {s.dim, s.next_dim, s.wavelet_dim, s.nnz_operator, s.nnz_basis_change, s.nnz_wavelets,
+        s.nnz_scaling, s.blocks, s.separator_columns, s.rank_count})
     w.put(v);
   for (double v : {s.tolerance, s.precision, s.orthonormality_error, s.scaling_orthonormality_error,
                    s.wavelet_orthonormality_error, s.wavelet_scaling_error, s.qr_seconds,
@@ -143,6 +144,7 @@ TreeLevelSummary get_level(Reader& r) {
   for (std::int64_t* v : {&s.dim, &s.next_dim, &s.wavelet_dim, &s.nnz_operator, &s.nnz_basis_change,
                           &s.nnz_wavelets, &s.nnz_scaling, &s.blocks, &s.separator_columns})
     *v = r.get<std::int64_t>();
+  s.rank_count = r.get<std::int64_t>();
   for (double* v :
        {&s.tolerance, &s.precision, &s.orthonormality_error, &s.scaling_orthonormality_error,
         &s.wavelet_orthonormality_error, &s.wavelet_scaling_error, &s.qr_seconds,
@@ -167,6 +169,7 @@ struct TreeAccess {
     w.put<std::int64_t>(o.block_size);
     w.put<std::uint8_t>(o.compute_wavelets ? 1 : 0);
     w.put(o.identity_rank_ratio);
+    w.put<std::uint8_t>(o.count_rank_first ? 1 : 0);
     const TreeSummary& s = t.summary_;
     w.put_string(s.engine);
     w.put_string(s.stop_reason);
@@ -209,6 +212,7 @@ struct TreeAccess {
     o.block_size = r.get<std::int64_t>();
     o.compute_wavelets = r.get<std::uint8_t>() != 0;
     o.identity_rank_ratio = r.get<double>();
+    o.count_rank_first = r.get<std::uint8_t>() != 0;
     TreeSummary& s = t.summary_;
     s.engine = r.get_string();
     s.stop_reason = r.get_string();
@@ -294,9 +298,9 @@ DiffusionWaveletTree load_tree(const std::string& path, std::uint64_t expected_f
   std::memcpy(&size, bytes.data() + 12, 8);
   std::memcpy(&fp, bytes.data() + 20, 8);
   std::memcpy(&checksum, bytes.data() + 28, 8);
-  DWPLAN_REQUIRE(version == kTreeFileVersion, "tree file " << path << ": version " << version
-                                                           << " is not supported (expected "
-                                                           << kTreeFileVersion << ")");
+  DWPLAN_REQUIRE(version == kTreeFileVersion,
+                 "tree file " << path << ": version " << version << " is not supported (expected "
+                              << kTreeFileVersion << "; rebuild the tree with this dwplan)");
   DWPLAN_REQUIRE(bytes.size() - kHeaderSize >= size,
                  "tree file " << path << ": truncated (payload has " << bytes.size() - kHeaderSize
                               << " of " << size << " bytes)");

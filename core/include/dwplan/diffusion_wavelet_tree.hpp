@@ -57,6 +57,13 @@ struct TreeOptions {
   /// not compressed: [Φ_{j+1}]_{Φ_j} = I (exact span, no wavelets, T_{j+1} = T_j²). Near-full-rank
   /// levels are where Gram–Schmidt fills in worst (nearly dense Q); 1.0 keeps only exact full rank.
   double identity_rank_ratio = 0.9;
+  /// Before the level-j QR, count the singular values of T_j that are ≥ τ_j
+  /// (kernels::count_singular_values_at_least: the inertia of T_jᵀT_j − τ_j² I, one sparse LDLᵀ)
+  /// and, when the count is ≥ identity_rank_ratio · |X_j|, keep the identity without running the
+  /// QR. The identity is exact, so a miscount can only cost compression, never precision. On the
+  /// 2,500-state fractal chain this skips the QRs of levels 0 and 1 (14 s → 0.1 s); at 12,500
+  /// states 178 s → 1 s. false: always run the QR (the rule before this option existed).
+  bool count_rank_first = true;
   bool compute_wavelets = true;  ///< false: wavelets(j) are empty |X_j| × 0 matrices
   /// Throws InputError naming the field, its value and the bound.
   void validate() const;
@@ -81,6 +88,10 @@ struct TreeLevelSummary {
   /// True when the QR found T_j of full numerical rank; [Φ_{j+1}]_{Φ_j} is then the identity
   /// (V_{j+1} = V_j exactly, no wavelets at this level; T_{j+1} = T_j²).
   bool identity_basis = false;
+  /// Singular values of T_j ≥ τ_j as counted before the QR (TreeOptions::count_rank_first);
+  /// −1 when not counted or when the count was refused (see count_singular_values_at_least).
+  /// When it is ≥ identity_rank_ratio · |X_j| the QR was skipped (qr_seconds is the count's time).
+  std::int64_t rank_count = -1;
   std::int64_t blocks = 0;             ///< leaf blocks of the blocked QR
   std::int64_t separator_columns = 0;  ///< columns handled at separator (coupling) nodes
   double qr_seconds = 0, operator_seconds = 0, wavelet_seconds = 0, check_seconds = 0;

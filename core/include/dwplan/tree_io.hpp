@@ -1,7 +1,7 @@
 #pragma once
 // Saving and loading a diffusion wavelet tree (built once per chain, reused for every task).
 //
-// File format "DWPTREE" version 1 (little-endian): magic "DWPTREE\0", u32 version, u64 payload
+// File format "DWPTREE" version 2 (little-endian): magic "DWPTREE\0", u32 version, u64 payload
 // size, u64 chain fingerprint, u64 FNV-1a checksum of the payload, then the payload (options,
 // summary, dims, and per level the CSC arrays of basis_change, wavelets, operator, unpacked Φ and
 // the pivots). Every failure is an InputError naming the file and what is wrong: missing file,
@@ -15,7 +15,9 @@
 
 namespace dwplan {
 
-inline constexpr std::uint32_t kTreeFileVersion = 1;
+/// Version 2 added TreeOptions::count_rank_first and TreeLevelSummary::rank_count; a version-1
+/// file is refused with an error that says to rebuild the tree.
+inline constexpr std::uint32_t kTreeFileVersion = 2;
 
 /// FNV-1a 64-bit hash of P's size, pattern and values (bitwise): equal chains, equal fingerprints.
 std::uint64_t chain_fingerprint(const TransitionMatrix& P);
