@@ -1,5 +1,9 @@
 // Diffusion wavelet tree build (paper Algorithm 1) on the fractal scale family, depths 2–5
 // (2,500 … 312,500 states), 1 and 2 threads, each QR engine. Accuracy and size as counters.
+// The 4th argument is TreeOptions::count_rank_first (1, the default: the fine levels that do not
+// compress are recognized by a singular value count and their QR is skipped; 0: the QR runs at
+// every level), compared side by side at depth 2. Counters qr_seconds (summed over the levels,
+// including the counts) and skipped_qrs (levels whose count showed no compression).
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
@@ -38,7 +42,7 @@ double peak_rss_mib() {
   return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
 }
 
-// Args: depth, threads, engine (0 = Gram–Schmidt, 1 = SPQR).
+// Args: depth, threads, engine (0 = Gram–Schmidt, 1 = SPQR), count_rank_first (0/1).
 void BM_TreeBuild(benchmark::State& state) {
   const int depth = static_cast<int>(state.range(0));
   const FractalChain& fc = fractal_chain(depth);
@@ -46,6 +50,7 @@ void BM_TreeBuild(benchmark::State& state) {
   options.threads = static_cast<int>(state.range(1));
   options.engine = state.range(2) == 0 ? dwplan::kernels::QrEngineKind::kGramSchmidt
                                        : dwplan::kernels::QrEngineKind::kSpqr;
+  options.count_rank_first = state.range(3) != 0;
   const Eigen::MatrixXd coords = fc.world.states;
   dwplan::TreeSummary summary;
   for (auto _ : state) {
@@ -61,12 +66,23 @@ void BM_TreeBuild(benchmark::State& state) {
   state.counters["max_precision_error"] = summary.max_precision_error;
   state.counters["max_orthonormality_error"] = summary.max_orthonormality_error;
   state.counters["peak_rss_MiB"] = peak_rss_mib();
+  double qr_seconds = 0;
+  int skipped = 0;
+  for (const dwplan::TreeLevelSummary& l : summary.levels) {
+    qr_seconds += l.qr_seconds;
+    if (l.identity_basis && static_cast<double>(l.rank_count) >=
+                                options.identity_rank_ratio * static_cast<double>(l.dim))
+      ++skipped;
+  }
+  state.counters["qr_seconds"] = qr_seconds;
+  state.counters["skipped_qrs"] = skipped;
 }
 
 void TreeArgs(benchmark::internal::Benchmark* b) {
+  for (int threads : {1, 2}) b->Args({2, threads, 0, 0});  // without the rank count
   for (int depth = 2; depth <= 5; ++depth)
     for (int engine : {0, 1})
-      for (int threads : {1, 2}) b->Args({depth, threads, engine});
+      for (int threads : {1, 2}) b->Args({depth, threads, engine, 1});
 }
 
 BENCHMARK(BM_TreeBuild)->Apply(TreeArgs)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
