@@ -75,6 +75,11 @@ dwplan_add_test(kronecker_completion_tests
   SOURCES kronecker_completion_test.cpp
   LIBS dwplan_kronecker)
 
+# The multiscale planner on a three-factor Kronecker chain (issue 6, the 3-D reduced model).
+dwplan_add_test(kronecker_planner_tests
+  SOURCES kronecker_planner_test.cpp
+  LIBS dwplan_kronecker)
+
 # The quadrotor's outer loop on the Kronecker chain and its 12-D closed loop (issue 6).
 dwplan_add_test(quadrotor_loop_tests
   SOURCES quadrotor_closed_loop_test.cpp
