@@ -56,6 +56,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -71,6 +72,7 @@
 #include "dwplan/kronecker_planner.hpp"
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/reduced_quadrotor.hpp"
+#include "dwplan/tree_io.hpp"
 
 namespace dwplan {
 namespace {
@@ -466,25 +468,45 @@ struct ThreeFactorReference {
 };
 
 // The reference z is cached in a file (DWPLAN_BENCH_CACHE, default
-// ./kronecker_benchmark_3d_reference.bin: λ, seconds, then the 8·10^6 values), so that later
-// processes (one benchmark per process, for its peak RSS) do not solve again.
+// ./kronecker_benchmark_3d_reference.bin: a key, λ, seconds, then the 8·10^6 values), so that
+// later processes (one benchmark per process, for its peak RSS) do not solve again. The key
+// hashes the three chains' fingerprints and the task's weights: a cache from another chain or
+// cost, or a file of the wrong size, is ignored and rewritten (temporary file + rename).
 const ThreeFactorReference& three_factor_reference() {
   static const ThreeFactorReference ref = [] {
     ThreeFactorReference r;
     const char* env = std::getenv("DWPLAN_BENCH_CACHE");
     const std::string path = env ? env : "kronecker_benchmark_3d_reference.bin";
     const std::int64_t N = 200 * 200 * 200;
+    const Eigen::VectorXd weights = three_factor_task().weights();
+    std::uint64_t key = 1469598103934665603ULL;  // FNV-1a over the fingerprints and the weights
+    auto mix = [&key](const void* data, std::size_t bytes) {
+      const auto* b = static_cast<const unsigned char*>(data);
+      for (std::size_t i = 0; i < bytes; ++i) key = (key ^ b[i]) * 1099511628211ULL;
+    };
+    for (QuadrotorAxis a : {QuadrotorAxis::x, QuadrotorAxis::y, QuadrotorAxis::z}) {
+      const std::uint64_t fp = chain_fingerprint(axis(a, 200).chain.P);
+      mix(&fp, sizeof(fp));
+    }
+    mix(weights.data(), sizeof(double) * static_cast<std::size_t>(weights.size()));
+    const std::streamoff expected_bytes =
+        static_cast<std::streamoff>(sizeof(key) + 2 * sizeof(double) + sizeof(double) * N);
     bool loaded = false;
-    if (std::ifstream in{path, std::ios::binary}) {
+    if (std::ifstream in{path, std::ios::binary | std::ios::ate}) {
+      std::uint64_t stored = 0;
+      const bool sized = in.tellg() == expected_bytes;
+      in.seekg(0);
+      in.read(reinterpret_cast<char*>(&stored), sizeof(stored));
       r.z.resize(N);
       in.read(reinterpret_cast<char*>(&r.lambda), sizeof(double));
       in.read(reinterpret_cast<char*>(&r.seconds), sizeof(double));
       in.read(reinterpret_cast<char*>(r.z.data()),
               static_cast<std::streamsize>(sizeof(double) * N));
-      loaded = static_cast<bool>(in) && r.z.allFinite() && r.lambda > 0;
+      loaded = sized && stored == key && static_cast<bool>(in) && r.z.allFinite() && r.lambda > 0;
+      if (!loaded) std::fprintf(stderr, "%s: stale or damaged, solving again\n", path.c_str());
     }
     if (!loaded) {
-      const KroneckerOperator op(three_factor_chain(), three_factor_task().weights(), threads());
+      const KroneckerOperator op(three_factor_chain(), weights, threads());
       EigenOptions eo;
       eo.tolerance = 1e-10;
       eo.krylov_dimension = 10;
@@ -494,11 +516,22 @@ const ThreeFactorReference& three_factor_reference() {
       r.seconds = e.seconds;
       r.z = std::move(e.z);
       r.z /= r.z.maxCoeff();
-      std::ofstream out(path, std::ios::binary);
-      out.write(reinterpret_cast<const char*>(&r.lambda), sizeof(double));
-      out.write(reinterpret_cast<const char*>(&r.seconds), sizeof(double));
-      out.write(reinterpret_cast<const char*>(r.z.data()),
-                static_cast<std::streamsize>(sizeof(double) * N));
+      const std::string temporary = path + ".partial";
+      bool written = false;
+      {
+        std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+        out.write(reinterpret_cast<const char*>(&key), sizeof(key));
+        out.write(reinterpret_cast<const char*>(&r.lambda), sizeof(double));
+        out.write(reinterpret_cast<const char*>(&r.seconds), sizeof(double));
+        out.write(reinterpret_cast<const char*>(r.z.data()),
+                  static_cast<std::streamsize>(sizeof(double) * N));
+        out.flush();
+        written = static_cast<bool>(out);
+      }
+      if (!written || std::rename(temporary.c_str(), path.c_str()) != 0) {
+        std::fprintf(stderr, "%s: cannot write the cache (continuing without)\n", path.c_str());
+        std::remove(temporary.c_str());
+      }
     }
     auto incoming = [](const TransitionMatrix& P) {
       std::vector<char> in(static_cast<std::size_t>(P.cols()), 0);

@@ -1,6 +1,9 @@
 // Full-resolution Perron solvers vs the multiscale planner (Algorithm 2) on the fractal scale
 // family (issue 4, "Benchmarks"). Depths from DWPLAN_BENCH_DEPTHS (default "2,3,4"); the world,
 // chain and tree are built once per depth before timing (tree build reported by BM_TreeBuild).
+// Depths above DWPLAN_BENCH_TREE_MAX_DEPTH (default: none) get no tree, hence only the
+// full-resolution solvers: the tree is not affordable beyond depth 2 (docs/design.md), while the
+// full-resolution side of the speed targets can still be measured there.
 //
 // BM_FullResolution/<depth>/<solver>: one solve of Q P to residual 1e-8 from the start 1.
 // BM_Planner/<depth>/<level>: one task at output level l (compression M_l … M_J from the task's
@@ -121,21 +124,25 @@ int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   const char* env = std::getenv("DWPLAN_BENCH_DEPTHS");
   std::stringstream depths(env ? env : "2,3,4");
+  const char* tree_env = std::getenv("DWPLAN_BENCH_TREE_MAX_DEPTH");
+  const int tree_max_depth = tree_env ? std::stoi(tree_env) : 1000;
   std::string item;
   while (std::getline(depths, item, ',')) {
     const int depth = std::stoi(item);
-    auto f = bench::make_fractal_planning(depth);
+    const bool with_tree = depth <= tree_max_depth;
+    auto f = bench::make_fractal_planning(depth, 1e-6, 0, with_tree);
     std::fprintf(stderr,
                  "depth %d: %lld states, tree %.2f s, %d levels, reference %s lambda %.15g\n",
                  depth, static_cast<long long>(f->chain.P.rows()), f->tree_seconds,
                  f->tree.levels(), to_string(f->reference.status), f->reference.lambda);
-    const int J = f->tree.levels();
+    const int J = with_tree ? f->tree.levels() : -1;
     fixtures()[depth] = std::move(f);
     const std::string d = std::to_string(depth);
-    benchmark::RegisterBenchmark(("BM_TreeBuild/" + d).c_str(), BM_TreeBuild, depth)
-        ->UseManualTime()
-        ->Iterations(1)
-        ->Unit(benchmark::kMillisecond);
+    if (with_tree)
+      benchmark::RegisterBenchmark(("BM_TreeBuild/" + d).c_str(), BM_TreeBuild, depth)
+          ->UseManualTime()
+          ->Iterations(1)
+          ->Unit(benchmark::kMillisecond);
     for (PerronSolver s :
          {PerronSolver::power, PerronSolver::arnoldi_spectra, PerronSolver::arnoldi_arpack,
           PerronSolver::lanczos, PerronSolver::shift_invert})

@@ -37,8 +37,11 @@ inline double since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+/// The fractal task at `depth`: world, chain, tree (unless build_tree is false: then `tree` is
+/// empty and only full-resolution solves make sense), task and its shift-invert reference.
 inline std::unique_ptr<FractalPlanning> make_fractal_planning(int depth, double precision = 1e-6,
-                                                              int threads = 0) {
+                                                              int threads = 0,
+                                                              bool build_tree = true) {
   FractalOptions fo;
   fo.depth = depth;
   auto f = std::make_unique<FractalPlanning>(make_fractal_world(fo));
@@ -56,7 +59,7 @@ inline std::unique_ptr<FractalPlanning> make_fractal_planning(int depth, double 
   to.compute_wavelets = false;  // the planner uses the scaling functions only
   const Eigen::MatrixXd coords = f->world.states;
   t0 = std::chrono::steady_clock::now();
-  f->tree = DiffusionWaveletTree::build(f->chain.P, to, &coords);
+  if (build_tree) f->tree = DiffusionWaveletTree::build(f->chain.P, to, &coords);
   f->tree_seconds = since(t0);
   f->task.h = co.h;
   f->task.q = f->world.cost(f->world.states);
