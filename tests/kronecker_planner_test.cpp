@@ -20,40 +20,21 @@
 #include "dwplan/multiscale_planner.hpp"
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/reduced_quadrotor.hpp"
+#include "kronecker_test_inputs.hpp"
 
 namespace dwplan {
 namespace {
+
+using test::axis_cost;
+using test::random_vector;
 
 // Agreement of the contraction with the explicit product (a different summation order).
 constexpr double kContractionTol = 1e-12;
 // The separable exact check and level 0 vs full resolution (eigen-solves to 1e-13).
 constexpr double kExactTol = 1e-10;
 
-Eigen::VectorXd random_vector(Eigen::Index n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> val(-1.0, 1.0);
-  Eigen::VectorXd x(n);
-  for (Eigen::Index i = 0; i < n; ++i) x[i] = val(rng);
-  return x;
-}
-
 TransitionMatrix random_stochastic(int n, int per_row, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_int_distribution<int> col(0, n - 1);
-  std::uniform_real_distribution<double> val(0.1, 1.0);
-  std::vector<Eigen::Triplet<double>> t;
-  for (int i = 0; i < n; ++i) {
-    std::vector<double> row(n, 0.0);
-    for (int k = 0; k < per_row; ++k) row[col(rng)] += val(rng);
-    double sum = 0;
-    for (double v : row) sum += v;
-    for (int j = 0; j < n; ++j)
-      if (row[j] > 0) t.emplace_back(i, j, row[j] / sum);
-  }
-  TransitionMatrix A(n, n);
-  A.setFromTriplets(t.begin(), t.end());
-  A.makeCompressed();
-  return A;
+  return test::random_sparse(n, n, per_row, seed, true);
 }
 
 SparseMatrixD random_basis(int n, int k, unsigned seed) {
@@ -134,18 +115,33 @@ Task obstacle_task(const Axes3& a) {
   return task;
 }
 
-Eigen::VectorXd axis_cost(const StateSet& s, double goal) {
-  Eigen::VectorXd q(s.rows());
-  for (Eigen::Index n = 0; n < s.rows(); ++n)
-    q[n] = 1.0 + 2.0 * (s(n, 0) - goal) * (s(n, 0) - goal) + 0.5 * s(n, 1) * s(n, 1);
-  return q;
-}
-
 // v normalized to unit norm with its largest-magnitude entry positive (eigenvector comparison).
 Eigen::VectorXd normalized(const Eigen::VectorXd& v) {
   Eigen::Index k = 0;
   v.cwiseAbs().maxCoeff(&k);
   return (v[k] < 0 ? -v : v) / v.norm();
+}
+
+/// The operator applies M (a random vector, to the contraction tolerance).
+void expect_applies(const LinearOperator& op, const Eigen::MatrixXd& M, unsigned seed) {
+  ASSERT_EQ(op.rows(), M.rows());
+  const Eigen::VectorXd x = random_vector(M.cols(), seed);
+  Eigen::VectorXd y(M.rows());
+  op.perform_op(x.data(), y.data());
+  EXPECT_LE(relative_error(y, M * x), kContractionTol);
+}
+
+/// The separable cost q(i, k, m) = qx[i] + qy[k] + qz[m] on the product space.
+Task separable_task(const Eigen::VectorXd& qx, const Eigen::VectorXd& qy, const Eigen::VectorXd& qz,
+                    double h) {
+  Task task;
+  task.h = h;
+  task.q.resize(qx.size() * qy.size() * qz.size());
+  for (Eigen::Index i = 0; i < qx.size(); ++i)
+    for (Eigen::Index k = 0; k < qy.size(); ++k)
+      for (Eigen::Index m = 0; m < qz.size(); ++m)
+        task.q[(i * qy.size() + k) * qz.size() + m] = qx[i] + qy[k] + qz[m];
+  return task;
 }
 
 TEST(KroneckerPlanner3, ContractionMatchesExplicitProductOnRandomFactors) {
@@ -173,12 +169,7 @@ TEST(KroneckerPlanner3, ContractionMatchesExplicitProductOnRandomFactors) {
   }
   EXPECT_LE(relative_error(back, w), 1e-14);
   // The matrix-free operator applies the same matrix.
-  const KroneckerCompressedOperator op(s, w, 2);
-  ASSERT_EQ(op.rows(), 120);
-  const Eigen::VectorXd x = random_vector(120, 8);
-  Eigen::VectorXd y(120);
-  op.perform_op(x.data(), y.data());
-  EXPECT_LE(relative_error(y, ref * x), kContractionTol);
+  expect_applies(KroneckerCompressedOperator(s, w, 2), ref, 8);
 }
 
 TEST(KroneckerPlanner3, ContractionMatchesExplicitProductWithReducedAxisTrees) {
@@ -196,11 +187,7 @@ TEST(KroneckerPlanner3, ContractionMatchesExplicitProductWithReducedAxisTrees) {
   const std::vector<SubspaceBasis> s5 = level_bases(a, 5);
   const Eigen::MatrixXd M5 = kronecker_compressed_matrix(s5, w, 2);
   ASSERT_EQ(M5.rows(), 2754);
-  const KroneckerCompressedOperator op(s5, w, 2);
-  const Eigen::VectorXd x = random_vector(2754, 9);
-  Eigen::VectorXd y(2754);
-  op.perform_op(x.data(), y.data());
-  EXPECT_LE(relative_error(y, M5 * x), kContractionTol);
+  expect_applies(KroneckerCompressedOperator(s5, w, 2), M5, 9);
 }
 
 TEST(KroneckerPlanner3, SeparableCostPlanIsTheProductOfOneFactorPlans) {
@@ -210,13 +197,7 @@ TEST(KroneckerPlanner3, SeparableCostPlanIsTheProductOfOneFactorPlans) {
   const Eigen::VectorXd qy = axis_cost(a.y.chain.states, -0.5);
   const Eigen::VectorXd qz = axis_cost(a.z.chain.states, 0.3);
   const Task tx{qx, h}, ty{qy, h}, tz{qz, h};
-  Task task;
-  task.h = h;
-  task.q.resize(qx.size() * qy.size() * qz.size());
-  for (Eigen::Index i = 0; i < qx.size(); ++i)
-    for (Eigen::Index k = 0; k < qy.size(); ++k)
-      for (Eigen::Index m = 0; m < qz.size(); ++m)
-        task.q[(i * qy.size() + k) * qz.size() + m] = qx[i] + qy[k] + qz[m];
+  const Task task = separable_task(qx, qy, qz, h);
   const int J = common_levels(a);
   ASSERT_EQ(J, 8);
   for (int level : {5, 6}) {
@@ -256,13 +237,7 @@ TEST(KroneckerPlanner3, SeparableLevelZeroMatchesFullResolutionArnoldi) {
   const Eigen::VectorXd qx = axis_cost(a.x.chain.states, -0.6);
   const Eigen::VectorXd qy = axis_cost(a.y.chain.states, 0.4);
   const Eigen::VectorXd qz = axis_cost(a.z.chain.states, 1.0);
-  Task task;
-  task.h = h;
-  task.q.resize(qx.size() * qy.size() * qz.size());
-  for (Eigen::Index i = 0; i < qx.size(); ++i)
-    for (Eigen::Index k = 0; k < qy.size(); ++k)
-      for (Eigen::Index m = 0; m < qz.size(); ++m)
-        task.q[(i * qy.size() + k) * qz.size() + m] = qx[i] + qy[k] + qz[m];
+  const Task task = separable_task(qx, qy, qz, h);
   // Exact: the product of the per-axis dense solutions.
   EigenOptions eo;
   eo.tolerance = 1e-13;
@@ -344,13 +319,8 @@ TEST(KroneckerPlanner3, NonSeparablePlanIsBitIdenticalForOneAndTwoThreads) {
 
 TEST(KroneckerPlanner3, BadInputsThrowNamingTheProblem) {
   const Axes3& a = small_axes();
-  auto expect_error = [](auto&& f, const std::string& needle) {
-    try {
-      f();
-      ADD_FAILURE() << "no error, expected one mentioning '" << needle << "'";
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-    }
+  const auto expect_error = [](auto&& f, const std::string& needle) {
+    test::expect_input_error(f, needle);
   };
   const Task task = obstacle_task(a);
   KroneckerPlannerOptions po;

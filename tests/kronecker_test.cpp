@@ -16,32 +16,16 @@
 #include "dwplan/kronecker_planner.hpp"
 #include "dwplan/perron_solvers.hpp"
 #include "dwplan/reduced_quadrotor.hpp"
+#include "kronecker_test_inputs.hpp"
 
 namespace dwplan {
 namespace {
 
-constexpr double kEps = std::numeric_limits<double>::epsilon();
+using test::axis_cost;
+using test::random_sparse;
+using test::random_vector;
 
-// A random sparse m × n matrix with about `per_row` entries per row (at least one), values in
-// [0.1, 1] (nonnegative, like transition matrices), optionally row-normalized.
-TransitionMatrix random_sparse(int m, int n, int per_row, unsigned seed, bool stochastic) {
-  std::mt19937 rng(seed);
-  std::uniform_int_distribution<int> col(0, n - 1);
-  std::uniform_real_distribution<double> val(0.1, 1.0);
-  std::vector<Eigen::Triplet<double>> t;
-  for (int i = 0; i < m; ++i) {
-    std::vector<double> row(n, 0.0);
-    for (int k = 0; k < per_row; ++k) row[col(rng)] += val(rng);
-    double sum = 0;
-    for (double v : row) sum += v;
-    for (int j = 0; j < n; ++j)
-      if (row[j] > 0) t.emplace_back(i, j, stochastic ? row[j] / sum : row[j]);
-  }
-  TransitionMatrix A(m, n);
-  A.setFromTriplets(t.begin(), t.end());
-  A.makeCompressed();
-  return A;
-}
+constexpr double kEps = std::numeric_limits<double>::epsilon();
 
 Eigen::MatrixXd random_dense(int m, int n, unsigned seed) {
   std::mt19937 rng(seed);
@@ -50,14 +34,6 @@ Eigen::MatrixXd random_dense(int m, int n, unsigned seed) {
   for (int j = 0; j < n; ++j)
     for (int i = 0; i < m; ++i) A(i, j) = val(rng);
   return A;
-}
-
-Eigen::VectorXd random_vector(Eigen::Index n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> val(-1.0, 1.0);
-  Eigen::VectorXd x(n);
-  for (Eigen::Index i = 0; i < n; ++i) x[i] = val(rng);
-  return x;
 }
 
 // Orthonormal n × k columns (QR of a random matrix), sparsified by zeroing small entries, as a
@@ -190,13 +166,8 @@ TEST(KroneckerOperator, VectorsAndStatesFollowTheIndexConvention) {
 TEST(KroneckerOperator, BadInputsThrowNamingTheProblem) {
   const TransitionMatrix A = random_sparse(4, 4, 2, 23, true);
   const TransitionMatrix R = random_sparse(4, 3, 2, 24, false);
-  auto expect_error = [](auto&& f, const std::string& needle) {
-    try {
-      f();
-      ADD_FAILURE() << "no error, expected one mentioning '" << needle << "'";
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-    }
+  const auto expect_error = [](auto&& f, const std::string& needle) {
+    test::expect_input_error(f, needle);
   };
   expect_error([&] { KroneckerOperator({KroneckerFactor(A), KroneckerFactor(R)}); }, "square");
   expect_error([&] { KroneckerOperator({}); }, "empty");
@@ -331,14 +302,6 @@ const Axes& paper_axes() {
     return Axes{build_reduced_axis(QuadrotorAxis::x, o), build_reduced_axis(QuadrotorAxis::y, o)};
   }();
   return axes;
-}
-
-// A per-axis cost: quadratic around a goal position, mild velocity penalty.
-Eigen::VectorXd axis_cost(const StateSet& s, double goal) {
-  Eigen::VectorXd q(s.rows());
-  for (Eigen::Index n = 0; n < s.rows(); ++n)
-    q[n] = 1.0 + 2.0 * (s(n, 0) - goal) * (s(n, 0) - goal) + 0.5 * s(n, 1) * s(n, 1);
-  return q;
 }
 
 TEST(KroneckerPlanner, SeparableCostGivesProductSolution) {
