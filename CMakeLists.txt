@@ -48,7 +48,6 @@ install(TARGETS dwplan_build_flags EXPORT dwplanTargets)
 
 # dwplan_add_component(NAME SOURCES ... DEPENDS ...)
 # One static library per phase of the framework; dwplan::dwplan links them all.
-set(DWPLAN_COMPONENTS "")
 function(dwplan_add_component name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPENDS" ${ARGN})
   add_library(${name} STATIC ${ARG_SOURCES})
@@ -59,60 +58,24 @@ function(dwplan_add_component name)
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/kernels/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_link_libraries(${name} PUBLIC ${ARG_DEPENDS} PRIVATE $<BUILD_INTERFACE:dwplan_build_flags>)
-  set(DWPLAN_COMPONENTS ${DWPLAN_COMPONENTS} ${name} PARENT_SCOPE)
+  set_property(GLOBAL APPEND PROPERTY DWPLAN_COMPONENTS ${name})
 endfunction()
 
-# Phase (i): worlds, state sets, the fractal rooms dataset.
-dwplan_add_component(dwplan_world
-  SOURCES core/src/world.cpp core/src/world_json.cpp core/src/state_set.cpp core/src/fractal_world.cpp
-  DEPENDS Eigen3::Eigen nlohmann_json::nlohmann_json)
+# One folder and one static library per phase, in the pipeline's order; each folder's
+# CMakeLists.txt names its sources and the libraries below it. Includes run one way
+# (scripts/check_layering.sh): error.hpp, io, kernels -> world -> chain -> tree -> planning ->
+# local -> control -> quadrotor.
+add_subdirectory(core/io)          # atomic output files, Matrix Market
+add_subdirectory(kernels)          # parallel kernels: neighbours, KDE, transitions, sparse QR
+add_subdirectory(core/world)       # phase (i): worlds, state sets, the fractal rooms dataset
+add_subdirectory(core/chain)       # phase (i): dynamics and the Markov chain P
+add_subdirectory(core/tree)        # phase (ii): the diffusion wavelet tree (Algorithm 1)
+add_subdirectory(core/planning)    # phase (iii): LMDP, Perron solvers, Algorithm 2
+add_subdirectory(core/local)       # phase (iv): local planning (Algorithm 3)
+add_subdirectory(core/control)     # phase (v): receding-horizon control, the closed loop
+add_subdirectory(core/quadrotor)   # Section VI-B: Kronecker operators, the quadrotor
 
-# Phase (i): dynamics, kernel density, transition assembly, the Markov chain.
-dwplan_add_component(dwplan_chain
-  SOURCES core/src/dynamics.cpp core/src/markov_chain.cpp
-          kernels/src/neighbour_index.cpp kernels/src/kernel_density.cpp
-          kernels/src/transition_assembly.cpp
-  DEPENDS dwplan_world Eigen3::Eigen TBB::tbb nanoflann::nanoflann)
-
-# Output helpers shared by the command-line tool (atomic files, Matrix Market, JSON).
-dwplan_add_component(dwplan_io
-  SOURCES core/src/atomic_output.cpp core/src/matrix_market.cpp
-  DEPENDS Eigen3::Eigen nlohmann_json::nlohmann_json)
-
-# Phase (iii): the LMDP task, full-resolution Perron solvers, accuracy metrics, global planning.
-dwplan_add_component(dwplan_planning
-  SOURCES core/src/task.cpp core/src/linear_operator.cpp core/src/perron_common.cpp
-          core/src/power_iteration.cpp core/src/arnoldi_solvers.cpp core/src/lanczos_solver.cpp
-          core/src/shift_invert_solver.cpp core/src/planning_metrics.cpp
-          core/src/multiscale_planner.cpp core/src/desirability_policy.cpp
-  DEPENDS dwplan_chain dwplan_tree Eigen3::Eigen TBB::tbb Spectra::Spectra SuiteSparse::UMFPACK
-          PkgConfig::ARPACK)
-
-# Phase (ii): the diffusion wavelet tree, blocked sparse QR per level, save/load, localization.
-dwplan_add_component(dwplan_tree
-  SOURCES core/src/diffusion_wavelet_tree.cpp core/src/tree_io.cpp core/src/localization.cpp
-          kernels/src/sparse_qr.cpp kernels/src/singular_value_count.cpp
-  DEPENDS dwplan_chain Eigen3::Eigen TBB::tbb SuiteSparse::SPQR)
-
-# Phase (iv): local planning (Algorithm 3): optimal transition, occupancy, wavelet scores,
-# the augmented eigenproblem.
-dwplan_add_component(dwplan_local
-  SOURCES core/src/local_planner.cpp
-  DEPENDS dwplan_planning dwplan_tree)
-
-# Phase (v): passive transition from a continuous state, receding-horizon control, closed loop.
-dwplan_add_component(dwplan_control
-  SOURCES core/src/passive_transition.cpp core/src/receding_horizon.cpp core/src/closed_loop.cpp
-  DEPENDS dwplan_chain dwplan_world Eigen3::Eigen TBB::tbb)
-
-# Issue 6: Kronecker-structured operators and planning, the quadrotor's reduced model.
-dwplan_add_component(dwplan_kronecker
-  SOURCES core/src/kronecker_operator.cpp core/src/kronecker_planner.cpp
-          core/src/kronecker_completion.cpp
-          core/src/reduced_quadrotor.cpp core/src/quadrotor.cpp
-          core/src/quadrotor_outer_loop.cpp core/src/quadrotor_tasks.cpp
-  DEPENDS dwplan_planning dwplan_tree dwplan_chain dwplan_control)
-
+get_property(DWPLAN_COMPONENTS GLOBAL PROPERTY DWPLAN_COMPONENTS)
 add_library(dwplan INTERFACE)
 add_library(dwplan::dwplan ALIAS dwplan)
 target_link_libraries(dwplan INTERFACE ${DWPLAN_COMPONENTS})
@@ -130,7 +93,9 @@ endif()
 install(TARGETS dwplan ${DWPLAN_COMPONENTS} EXPORT dwplanTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(DIRECTORY core/include/dwplan kernels/include/dwplan DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+# plan_assembly.hpp is the planners' shared bookkeeping, included only by their sources.
+install(DIRECTORY core/include/dwplan kernels/include/dwplan DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
+        PATTERN plan_assembly.hpp EXCLUDE)
 set(DWPLAN_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/dwplan)
 install(EXPORT dwplanTargets NAMESPACE dwplan:: DESTINATION ${DWPLAN_CMAKE_DIR})
 configure_package_config_file(cmake/dwplanConfig.cmake.in

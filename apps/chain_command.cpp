@@ -7,8 +7,8 @@
 
 #include "chain_source.hpp"
 #include "cli_common.hpp"
-#include "dwplan/atomic_output.hpp"
-#include "dwplan/matrix_market.hpp"
+#include "dwplan/io/atomic_output.hpp"
+#include "dwplan/io/matrix_market.hpp"
 
 namespace dwplan::cli {
 namespace {

@@ -5,7 +5,7 @@
 #include <sstream>
 
 #include "dwplan/error.hpp"
-#include "dwplan/matrix_market.hpp"
+#include "dwplan/io/matrix_market.hpp"
 
 namespace dwplan::cli {
 namespace {

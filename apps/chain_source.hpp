@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "dwplan/dynamics.hpp"
-#include "dwplan/markov_chain.hpp"
+#include "dwplan/chain/dynamics.hpp"
+#include "dwplan/chain/markov_chain.hpp"
 #include "world_source.hpp"
 
 namespace dwplan::cli {

@@ -5,7 +5,7 @@
 #include <stdexcept>
 #include <vector>
 
-#include "dwplan/linear_operator.hpp"
+#include "dwplan/planning/linear_operator.hpp"
 
 namespace dwplan::cli {
 namespace {

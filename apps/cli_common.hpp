@@ -5,10 +5,10 @@
 
 #include <string>
 
-#include "dwplan/markov_chain.hpp"
-#include "dwplan/multiscale_planner.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/task.hpp"
+#include "dwplan/chain/markov_chain.hpp"
+#include "dwplan/planning/multiscale_planner.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/task.hpp"
 
 namespace dwplan::cli {
 

@@ -5,8 +5,8 @@
 #include <exception>
 #include <iostream>
 
-#include "dwplan/atomic_output.hpp"
 #include "dwplan/error.hpp"
+#include "dwplan/io/atomic_output.hpp"
 
 namespace dwplan::cli {
 void add_chain_command(CLI::App& app);

@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/state_set.hpp"
-#include "dwplan/world.hpp"
+#include "dwplan/world/fractal_world.hpp"
+#include "dwplan/world/state_set.hpp"
+#include "dwplan/world/world.hpp"
 #include "plot_canvas.hpp"
 
 namespace dwplan::cli {

@@ -9,15 +9,15 @@
 
 #include "chain_source.hpp"
 #include "cli_common.hpp"
-#include "dwplan/atomic_output.hpp"
-#include "dwplan/diffusion_wavelet_tree.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/linear_operator.hpp"
-#include "dwplan/local_planner.hpp"
-#include "dwplan/multiscale_planner.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/planning_metrics.hpp"
-#include "dwplan/tree_io.hpp"
+#include "dwplan/io/atomic_output.hpp"
+#include "dwplan/local/local_planner.hpp"
+#include "dwplan/planning/linear_operator.hpp"
+#include "dwplan/planning/multiscale_planner.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/planning_metrics.hpp"
+#include "dwplan/tree/diffusion_wavelet_tree.hpp"
+#include "dwplan/tree/tree_io.hpp"
 #include "task_file.hpp"
 
 namespace dwplan::cli {
@@ -45,8 +45,8 @@ void write_column(const OutputDirectory& out, const std::string& name, const std
   });
 }
 
-// Beyond the paper (LocalPlanOptions::stationary_share, dwplan/local_planner.hpp): the level-l
-// plan re-solved at full resolution on the states where its optimal chain settles, in one
+// Beyond the paper (LocalPlanOptions::stationary_share, dwplan/local/local_planner.hpp): the
+// level-l plan re-solved at full resolution on the states where its optimal chain settles, in one
 // eigenproblem on [Φ_l, e_R]. Writes v_hat_refined.csv; returns its summary entry.
 nlohmann::json refine_plan(const PlanCommandOptions& o, const DiffusionWaveletTree& tree,
                            const TransitionMatrix& P, const Task& task, const PlanResult& plan,

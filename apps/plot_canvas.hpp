@@ -5,7 +5,7 @@
 // colour scale and layers drawn in the order they were added (filled rectangles and polygons,
 // scatters of states coloured by a value, fixed-colour points, polylines, line-chart series).
 // save_figure() renders it to PNG (Cairo image surface), SVG or PDF (Cairo vector surfaces),
-// chosen by the file extension, and writes the file atomically (dwplan/atomic_output.hpp): a
+// chosen by the file extension, and writes the file atomically (dwplan/io/atomic_output.hpp): a
 // failed render or write throws and leaves no file under the final name.
 //
 // Coordinates of layers are data coordinates; sizes noted "px" are device units (pixels in PNG,
@@ -17,7 +17,7 @@
 #include <utility>
 #include <vector>
 
-#include "dwplan/atomic_output.hpp"
+#include "dwplan/io/atomic_output.hpp"
 
 namespace dwplan::plot {
 

@@ -6,8 +6,8 @@
 //   {"q": [q_0, q_1, ..., q_{N-1}]}        — one value per state, in the chain's state order
 #include <string>
 
-#include "dwplan/state_set.hpp"
-#include "dwplan/task.hpp"
+#include "dwplan/planning/task.hpp"
+#include "dwplan/world/state_set.hpp"
 
 namespace dwplan::cli {
 

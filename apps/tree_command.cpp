@@ -1,15 +1,16 @@
 // `dwplan tree`: phase (ii) — the diffusion wavelet tree of T = Pᵀ (Algorithm 1).
-// Writes DIR/tree.dwt (dwplan/tree_io.hpp) and DIR/summary.json (last) with one entry per level.
+// Writes DIR/tree.dwt (dwplan/tree/tree_io.hpp) and DIR/summary.json (last) with one entry per
+// level.
 #include <iomanip>
 #include <iostream>
 #include <memory>
 
 #include "chain_source.hpp"
 #include "cli_common.hpp"
-#include "dwplan/atomic_output.hpp"
-#include "dwplan/diffusion_wavelet_tree.hpp"
-#include "dwplan/localization.hpp"
-#include "dwplan/tree_io.hpp"
+#include "dwplan/io/atomic_output.hpp"
+#include "dwplan/tree/diffusion_wavelet_tree.hpp"
+#include "dwplan/tree/localization.hpp"
+#include "dwplan/tree/tree_io.hpp"
 
 namespace dwplan::cli {
 namespace {

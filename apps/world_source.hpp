@@ -7,9 +7,9 @@
 #include <optional>
 #include <string>
 
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/state_set.hpp"
-#include "dwplan/world.hpp"
+#include "dwplan/world/fractal_world.hpp"
+#include "dwplan/world/state_set.hpp"
+#include "dwplan/world/world.hpp"
 
 namespace dwplan::cli {
 

@@ -23,7 +23,7 @@ dwplan_add_benchmark(tree_benchmark SOURCES tree_benchmark.cpp LIBS dwplan_tree)
 
 # Kronecker mat-vecs (40,000 / 10^6 states), the 40,000-state quadrotor task at levels 0/2/4 vs
 # full resolution, and the 8·10^6-state three-factor solve (issue 6).
-dwplan_add_benchmark(kronecker_benchmark SOURCES kronecker_benchmark.cpp LIBS dwplan_kronecker)
+dwplan_add_benchmark(kronecker_benchmark SOURCES kronecker_benchmark.cpp LIBS dwplan_quadrotor)
 
 # The fractal closed loop (issue 5): 100 seeded receding-horizon runs with the full-resolution z,
 # depths 1 and 2, wall contact = failure / stay; the three policies of `dwplan fractal` (full,

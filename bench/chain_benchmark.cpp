@@ -19,8 +19,8 @@
 #include <memory>
 #include <string>
 
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/markov_chain.hpp"
+#include "dwplan/chain/markov_chain.hpp"
+#include "dwplan/world/fractal_world.hpp"
 
 namespace {
 

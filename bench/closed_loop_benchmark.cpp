@@ -36,12 +36,12 @@
 #include <string>
 #include <vector>
 
-#include "dwplan/closed_loop.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/local_planner.hpp"
-#include "dwplan/multiscale_planner.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/task.hpp"
+#include "dwplan/control/closed_loop.hpp"
+#include "dwplan/local/local_planner.hpp"
+#include "dwplan/planning/multiscale_planner.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/task.hpp"
+#include "dwplan/world/fractal_world.hpp"
 #include "planning_fixture.hpp"
 
 namespace {

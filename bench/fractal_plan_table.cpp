@@ -10,8 +10,8 @@
 #include <cstdlib>
 #include <string>
 
-#include "dwplan/multiscale_planner.hpp"
-#include "dwplan/planning_metrics.hpp"
+#include "dwplan/planning/multiscale_planner.hpp"
+#include "dwplan/planning/planning_metrics.hpp"
 #include "planning_fixture.hpp"
 
 int main(int argc, char** argv) {

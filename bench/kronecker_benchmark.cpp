@@ -65,14 +65,14 @@
 #include <string>
 #include <vector>
 
-#include "dwplan/desirability_policy.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/kronecker.hpp"
-#include "dwplan/kronecker_completion.hpp"
-#include "dwplan/kronecker_planner.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/reduced_quadrotor.hpp"
-#include "dwplan/tree_io.hpp"
+#include "dwplan/planning/desirability_policy.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/quadrotor/kronecker.hpp"
+#include "dwplan/quadrotor/kronecker_completion.hpp"
+#include "dwplan/quadrotor/kronecker_planner.hpp"
+#include "dwplan/quadrotor/reduced_quadrotor.hpp"
+#include "dwplan/tree/tree_io.hpp"
 
 namespace dwplan {
 namespace {

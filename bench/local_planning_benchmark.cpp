@@ -26,13 +26,13 @@
 #include <string>
 #include <vector>
 
-#include "dwplan/dynamics.hpp"
+#include "dwplan/chain/dynamics.hpp"
+#include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/local_planner.hpp"
-#include "dwplan/markov_chain.hpp"
-#include "dwplan/multiscale_planner.hpp"
-#include "dwplan/perron_solvers.hpp"
+#include "dwplan/local/local_planner.hpp"
+#include "dwplan/planning/multiscale_planner.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/world/fractal_world.hpp"
 #include "planning_fixture.hpp"
 
 namespace {

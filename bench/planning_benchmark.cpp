@@ -21,8 +21,8 @@
 #include <string>
 #include <vector>
 
-#include "dwplan/multiscale_planner.hpp"
-#include "dwplan/planning_metrics.hpp"
+#include "dwplan/planning/multiscale_planner.hpp"
+#include "dwplan/planning/planning_metrics.hpp"
 #include "planning_fixture.hpp"
 
 namespace {

@@ -10,14 +10,14 @@
 #include <string>
 #include <utility>
 
-#include "dwplan/diffusion_wavelet_tree.hpp"
-#include "dwplan/dynamics.hpp"
+#include "dwplan/chain/dynamics.hpp"
+#include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/markov_chain.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/task.hpp"
-#include "dwplan/tree_io.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/task.hpp"
+#include "dwplan/tree/diffusion_wavelet_tree.hpp"
+#include "dwplan/tree/tree_io.hpp"
+#include "dwplan/world/fractal_world.hpp"
 
 namespace dwplan::bench {
 

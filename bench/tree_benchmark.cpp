@@ -10,9 +10,9 @@
 #include <map>
 #include <memory>
 
-#include "dwplan/diffusion_wavelet_tree.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/markov_chain.hpp"
+#include "dwplan/chain/markov_chain.hpp"
+#include "dwplan/tree/diffusion_wavelet_tree.hpp"
+#include "dwplan/world/fractal_world.hpp"
 
 namespace {
 

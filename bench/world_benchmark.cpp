@@ -12,7 +12,7 @@
 #include <random>
 #include <vector>
 
-#include "dwplan/fractal_world.hpp"
+#include "dwplan/world/fractal_world.hpp"
 
 namespace {
 

@@ -63,7 +63,7 @@ dwplan_add_test(figures_tests
 # Kronecker operators, contractions and planner; the quadrotor (issue 6).
 dwplan_add_test(kronecker_tests
   SOURCES kronecker_test.cpp quadrotor_test.cpp
-  LIBS dwplan_kronecker)
+  LIBS dwplan_quadrotor)
 
 # Passive transition from a continuous state, receding-horizon control, the closed loop (issue 5).
 dwplan_add_test(control_tests
@@ -73,17 +73,20 @@ dwplan_add_test(control_tests
 # The matrix-free Bellman completion on a Kronecker chain vs UMFPACK on the product (issue 6).
 dwplan_add_test(kronecker_completion_tests
   SOURCES kronecker_completion_test.cpp
-  LIBS dwplan_kronecker)
+  LIBS dwplan_quadrotor)
 
 # The multiscale planner on a three-factor Kronecker chain (issue 6, the 3-D reduced model).
 dwplan_add_test(kronecker_planner_tests
   SOURCES kronecker_planner_test.cpp
-  LIBS dwplan_kronecker)
+  LIBS dwplan_quadrotor)
 
 # The quadrotor's outer loop on the Kronecker chain and its 12-D closed loop (issue 6).
 dwplan_add_test(quadrotor_loop_tests
   SOURCES quadrotor_closed_loop_test.cpp
-  LIBS dwplan_kronecker)
+  LIBS dwplan_quadrotor)
+
+# The house's dependency rule: includes run one way along the pipeline (scripts/check_layering.sh).
+add_test(NAME layering_check COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check_layering.sh)
 
 # The command-line tool, run as a user would (exit codes, messages, output files).
 add_test(NAME cli_tests

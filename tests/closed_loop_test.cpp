@@ -1,6 +1,6 @@
 // The closed loop (Section V): seeded Euler–Maruyama under receding-horizon control, collisions,
 // goal, cost accounting, thread independence, and the small fractal run of issue 5.
-#include "dwplan/closed_loop.hpp"
+#include "dwplan/control/closed_loop.hpp"
 
 #include <gtest/gtest.h>
 
@@ -12,9 +12,9 @@
 #include <vector>
 
 #include "dwplan/error.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/task.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/task.hpp"
+#include "dwplan/world/fractal_world.hpp"
 #include "fractal_task_fixture.hpp"
 
 namespace dwplan {

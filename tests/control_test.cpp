@@ -10,11 +10,11 @@
 #include <string>
 #include <vector>
 
+#include "dwplan/control/passive_transition.hpp"
+#include "dwplan/control/receding_horizon.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/passive_transition.hpp"
-#include "dwplan/receding_horizon.hpp"
-#include "dwplan/state_set.hpp"
+#include "dwplan/world/fractal_world.hpp"
+#include "dwplan/world/state_set.hpp"
 
 namespace dwplan {
 namespace {

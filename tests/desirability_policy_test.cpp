@@ -1,12 +1,12 @@
-// The nonpositive-ẑ policies of dwplan/desirability_policy.hpp.
+// The nonpositive-ẑ policies of dwplan/planning/desirability_policy.hpp.
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "dwplan/desirability_policy.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/linear_operator.hpp"
-#include "dwplan/perron_solvers.hpp"
+#include "dwplan/planning/desirability_policy.hpp"
+#include "dwplan/planning/linear_operator.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
 #include "planning_test_chains.hpp"
 
 namespace dwplan {

@@ -1,5 +1,5 @@
 // Dynamics models and one-step moments (paper Section III-A, eqs. mean_dyn, Cov_dyn).
-#include "dwplan/dynamics.hpp"
+#include "dwplan/chain/dynamics.hpp"
 
 #include <gtest/gtest.h>
 

@@ -15,7 +15,7 @@
 #include <sstream>
 
 #include "dwplan/error.hpp"
-#include "dwplan/fractal_world.hpp"
+#include "dwplan/world/fractal_world.hpp"
 #include "fractal_config.hpp"
 #include "fractal_figures.hpp"
 #include "plot_canvas.hpp"

@@ -6,12 +6,12 @@
 
 #include <memory>
 
-#include "dwplan/dynamics.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/linear_operator.hpp"
-#include "dwplan/markov_chain.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/task.hpp"
+#include "dwplan/chain/dynamics.hpp"
+#include "dwplan/chain/markov_chain.hpp"
+#include "dwplan/planning/linear_operator.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/task.hpp"
+#include "dwplan/world/fractal_world.hpp"
 
 namespace dwplan {
 

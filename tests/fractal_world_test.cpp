@@ -12,7 +12,7 @@
 #include <string>
 
 #include "dwplan/error.hpp"
-#include "dwplan/fractal_world.hpp"
+#include "dwplan/world/fractal_world.hpp"
 
 namespace dwplan {
 namespace {

@@ -5,9 +5,9 @@
 #include <random>
 #include <sstream>
 
-#include "dwplan/atomic_output.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/matrix_market.hpp"
+#include "dwplan/io/atomic_output.hpp"
+#include "dwplan/io/matrix_market.hpp"
 
 namespace fs = std::filesystem;
 using dwplan::InputError;

@@ -9,12 +9,12 @@
 #include <string>
 #include <vector>
 
-#include "dwplan/desirability_policy.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/kronecker.hpp"
-#include "dwplan/kronecker_completion.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/reduced_quadrotor.hpp"
+#include "dwplan/planning/desirability_policy.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/quadrotor/kronecker.hpp"
+#include "dwplan/quadrotor/kronecker_completion.hpp"
+#include "dwplan/quadrotor/reduced_quadrotor.hpp"
 
 namespace dwplan {
 namespace {

@@ -12,10 +12,10 @@
 #include <vector>
 
 #include "dwplan/error.hpp"
-#include "dwplan/kronecker.hpp"
-#include "dwplan/kronecker_planner.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/reduced_quadrotor.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/quadrotor/kronecker.hpp"
+#include "dwplan/quadrotor/kronecker_planner.hpp"
+#include "dwplan/quadrotor/reduced_quadrotor.hpp"
 #include "kronecker_test_inputs.hpp"
 
 namespace dwplan {

@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
+#include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/markov_chain.hpp"
-#include "dwplan/state_set.hpp"
+#include "dwplan/world/state_set.hpp"
 
 namespace dwplan::test {
 

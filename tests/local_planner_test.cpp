@@ -1,4 +1,4 @@
-#include "dwplan/local_planner.hpp"
+#include "dwplan/local/local_planner.hpp"
 
 #include <gtest/gtest.h>
 
@@ -13,14 +13,14 @@
 #include <string>
 #include <vector>
 
-#include "dwplan/dynamics.hpp"
+#include "dwplan/chain/dynamics.hpp"
+#include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/linear_operator.hpp"
-#include "dwplan/markov_chain.hpp"
-#include "dwplan/multiscale_planner.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/planning_metrics.hpp"
+#include "dwplan/planning/linear_operator.hpp"
+#include "dwplan/planning/multiscale_planner.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/planning_metrics.hpp"
+#include "dwplan/world/fractal_world.hpp"
 #include "fractal_task_fixture.hpp"
 #include "planning_test_chains.hpp"
 

@@ -1,6 +1,6 @@
 // Localization of the scaling functions (issue 3; paper Fig. 2): the measures of
-// dwplan/localization.hpp on hand-made bases, and on the paper's 2,500-state fractal chain at the
-// room and group levels, against the chain's own leading invariant subspaces.
+// dwplan/tree/localization.hpp on hand-made bases, and on the paper's 2,500-state fractal chain at
+// the room and group levels, against the chain's own leading invariant subspaces.
 #include <gtest/gtest.h>
 
 #include <Spectra/MatOp/SparseSymShiftSolve.h>
@@ -13,12 +13,12 @@
 #include <cstdio>
 #include <vector>
 
-#include "dwplan/diffusion_wavelet_tree.hpp"
-#include "dwplan/dynamics.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/localization.hpp"
-#include "dwplan/markov_chain.hpp"
-#include "dwplan/perron_solvers.hpp"
+#include "dwplan/chain/dynamics.hpp"
+#include "dwplan/chain/markov_chain.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/tree/diffusion_wavelet_tree.hpp"
+#include "dwplan/tree/localization.hpp"
+#include "dwplan/world/fractal_world.hpp"
 
 namespace dwplan {
 namespace {

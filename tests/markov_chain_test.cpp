@@ -1,5 +1,5 @@
 // The sampled Markov chain (paper Section III-A, eq. approx_Gaussian) and its diagnostics.
-#include "dwplan/markov_chain.hpp"
+#include "dwplan/chain/markov_chain.hpp"
 
 #include <gtest/gtest.h>
 
@@ -11,8 +11,8 @@
 #include <string>
 
 #include "dwplan/error.hpp"
-#include "dwplan/fractal_world.hpp"
 #include "dwplan/kernels/transition_assembly.hpp"
+#include "dwplan/world/fractal_world.hpp"
 
 namespace dwplan {
 namespace {

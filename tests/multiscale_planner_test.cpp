@@ -1,4 +1,4 @@
-#include "dwplan/multiscale_planner.hpp"
+#include "dwplan/planning/multiscale_planner.hpp"
 
 #include <gtest/gtest.h>
 
@@ -9,8 +9,8 @@
 #include <vector>
 
 #include "dwplan/error.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/planning_metrics.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/planning_metrics.hpp"
 
 namespace dwplan {
 namespace {

@@ -1,4 +1,4 @@
-#include "dwplan/perron_solvers.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
 
 #include <gtest/gtest.h>
 
@@ -10,7 +10,7 @@
 #include <type_traits>
 
 #include "dwplan/error.hpp"
-#include "dwplan/task.hpp"
+#include "dwplan/planning/task.hpp"
 #include "planning_test_chains.hpp"
 
 namespace dwplan {

@@ -1,11 +1,11 @@
-#include "dwplan/planning_metrics.hpp"
+#include "dwplan/planning/planning_metrics.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "dwplan/error.hpp"
-#include "dwplan/task.hpp"
+#include "dwplan/planning/task.hpp"
 #include "planning_test_chains.hpp"
 
 namespace dwplan {

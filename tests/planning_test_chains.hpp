@@ -7,7 +7,7 @@
 #include <random>
 #include <vector>
 
-#include "dwplan/markov_chain.hpp"
+#include "dwplan/chain/markov_chain.hpp"
 
 namespace dwplan::testing {
 

@@ -11,13 +11,13 @@
 #include <string>
 #include <vector>
 
+#include "dwplan/control/receding_horizon.hpp"
 #include "dwplan/error.hpp"
-#include "dwplan/kronecker.hpp"
-#include "dwplan/kronecker_planner.hpp"
-#include "dwplan/quadrotor_outer_loop.hpp"
-#include "dwplan/quadrotor_tasks.hpp"
-#include "dwplan/receding_horizon.hpp"
-#include "dwplan/reduced_quadrotor.hpp"
+#include "dwplan/quadrotor/kronecker.hpp"
+#include "dwplan/quadrotor/kronecker_planner.hpp"
+#include "dwplan/quadrotor/quadrotor_outer_loop.hpp"
+#include "dwplan/quadrotor/quadrotor_tasks.hpp"
+#include "dwplan/quadrotor/reduced_quadrotor.hpp"
 
 namespace dwplan {
 namespace {

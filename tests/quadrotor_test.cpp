@@ -4,8 +4,8 @@
 #include <cmath>
 
 #include "dwplan/error.hpp"
-#include "dwplan/quadrotor.hpp"
-#include "dwplan/reduced_quadrotor.hpp"
+#include "dwplan/quadrotor/quadrotor.hpp"
+#include "dwplan/quadrotor/reduced_quadrotor.hpp"
 
 namespace dwplan {
 namespace {

@@ -16,16 +16,16 @@
 #include <string>
 #include <vector>
 
-#include "dwplan/atomic_output.hpp"
-#include "dwplan/diffusion_wavelet_tree.hpp"
-#include "dwplan/dynamics.hpp"
-#include "dwplan/fractal_world.hpp"
-#include "dwplan/linear_operator.hpp"
-#include "dwplan/markov_chain.hpp"
-#include "dwplan/multiscale_planner.hpp"
-#include "dwplan/perron_solvers.hpp"
-#include "dwplan/task.hpp"
-#include "dwplan/world.hpp"
+#include "dwplan/chain/dynamics.hpp"
+#include "dwplan/chain/markov_chain.hpp"
+#include "dwplan/io/atomic_output.hpp"
+#include "dwplan/planning/linear_operator.hpp"
+#include "dwplan/planning/multiscale_planner.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/task.hpp"
+#include "dwplan/tree/diffusion_wavelet_tree.hpp"
+#include "dwplan/world/fractal_world.hpp"
+#include "dwplan/world/world.hpp"
 
 namespace dwplan {
 namespace {

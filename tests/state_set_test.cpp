@@ -12,7 +12,7 @@
 #include <string>
 
 #include "dwplan/error.hpp"
-#include "dwplan/state_set.hpp"
+#include "dwplan/world/state_set.hpp"
 
 namespace dwplan {
 namespace {

@@ -14,11 +14,11 @@
 #include <random>
 #include <string>
 
-#include "dwplan/diffusion_wavelet_tree.hpp"
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/singular_value_count.hpp"
 #include "dwplan/kernels/sparse_qr.hpp"
-#include "dwplan/tree_io.hpp"
+#include "dwplan/tree/diffusion_wavelet_tree.hpp"
+#include "dwplan/tree/tree_io.hpp"
 
 namespace dwplan {
 namespace {

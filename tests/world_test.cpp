@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "dwplan/error.hpp"
-#include "dwplan/world.hpp"
+#include "dwplan/world/world.hpp"
 
 namespace dwplan {
 namespace {

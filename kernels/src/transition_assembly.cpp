@@ -102,7 +102,7 @@ double max_eigenvalue_symmetric(const double* s, int d) {
 
 AssemblyResult assemble_transitions(const NeighbourIndex& index, const StateSet& means,
                                     const CovarianceSet& covariances,
-                                    const Eigen::VectorXd* density, const World* world,
+                                    const Eigen::VectorXd* density, const FreeSpace* world,
                                     const AssemblyOptions& options) {
   const StateSet& x = index.points();
   const std::int64_t n = x.rows();

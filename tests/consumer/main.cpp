@@ -1,7 +1,7 @@
 // Builds a small chain through the installed library and checks that its rows sum to one.
-#include <dwplan/dynamics.hpp>
-#include <dwplan/markov_chain.hpp>
-#include <dwplan/state_set.hpp>
+#include <dwplan/chain/dynamics.hpp>
+#include <dwplan/chain/markov_chain.hpp>
+#include <dwplan/world/state_set.hpp>
 
 #include <cmath>
 #include <iostream>

@@ -5,7 +5,7 @@
 #include <Eigen/Core>
 
 #include "dwplan/kernels/neighbour_index.hpp"
-#include "dwplan/state_set.hpp"
+#include "dwplan/kernels/state_matrix.hpp"
 
 namespace dwplan::kernels {
 

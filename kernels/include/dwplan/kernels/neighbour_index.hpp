@@ -7,7 +7,7 @@
 #include <memory>
 #include <vector>
 
-#include "dwplan/state_set.hpp"
+#include "dwplan/kernels/state_matrix.hpp"
 
 namespace dwplan::kernels {
 

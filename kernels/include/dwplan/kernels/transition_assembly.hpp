@@ -7,7 +7,7 @@
 // Per row n: Σ_n = L Lᵀ (Cholesky); the k-d tree returns every state within the Euclidean
 // radius r·sqrt(λ_max(Σ_n)) of μ_n (the smallest ball holding the Mahalanobis ellipsoid); a
 // candidate is kept when q = ‖L⁻¹(x_m − μ_n)‖² ≤ r² (the whitened metric, so anisotropic Σ_n is
-// exact), then tested with World::segment_free (m = n, the self transition, is a candidate like
+// exact), then tested with FreeSpace::segment_free (m = n, the self transition, is a candidate like
 // any other but needs no segment test; pairs with ‖x_n − x_m‖ < clearance(x_n) + clearance(x_m)
 // are free without a test, since the two clearance balls cover the segment). Weights are exp(−(q −
 // q_min)/2)/Ψ(x_m): the Gaussian's normalization and the shift by the row's smallest q cancel in
@@ -24,9 +24,9 @@
 
 #include <cstdint>
 
+#include "dwplan/kernels/free_space.hpp"
 #include "dwplan/kernels/neighbour_index.hpp"
-#include "dwplan/state_set.hpp"
-#include "dwplan/world.hpp"
+#include "dwplan/kernels/state_matrix.hpp"
 
 namespace dwplan::kernels {
 
@@ -43,7 +43,7 @@ struct AssemblyOptions {
 struct AssemblyResult {
   Eigen::SparseMatrix<double, Eigen::RowMajor> P;  ///< N × N, compressed, columns ascending
   std::int64_t candidates = 0;                     ///< pairs within the Mahalanobis radius
-  std::int64_t removed_by_obstacles = 0;           ///< of those, dropped by World::segment_free
+  std::int64_t removed_by_obstacles = 0;           ///< of those, dropped by FreeSpace::segment_free
   std::int64_t self_loops_added = 0;  ///< isolated states given P_nn = 1 (allow_self_loops)
 };
 
@@ -56,7 +56,7 @@ struct AssemblyResult {
 /// their count and the first 10 indices — unless allow_self_loops.
 AssemblyResult assemble_transitions(const NeighbourIndex& index, const StateSet& means,
                                     const CovarianceSet& covariances,
-                                    const Eigen::VectorXd* density, const World* world,
+                                    const Eigen::VectorXd* density, const FreeSpace* world,
                                     const AssemblyOptions& options);
 
 /// Largest eigenvalue of the symmetric d × d matrix s (row-major), d ≤ 12; closed form for

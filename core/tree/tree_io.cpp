@@ -1,0 +1,324 @@
+// Binary save/load of the diffusion wavelet tree; see dwplan/tree/tree_io.hpp.
+#include "dwplan/tree/tree_io.hpp"
+
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <type_traits>
+
+#include "dwplan/error.hpp"
+
+namespace dwplan {
+namespace {
+
+constexpr char kMagic[8] = {'D', 'W', 'P', 'T', 'R', 'E', 'E', '\0'};
+constexpr std::size_t kHeaderSize = 8 + 4 + 8 + 8 + 8;
+
+std::uint64_t fnv1a(const void* data, std::size_t size, std::uint64_t h = 1469598103934665603ull) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < size; ++i) {
+    h ^= p[i];
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+class Writer {
+ public:
+  template <class T>
+  void put(const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    buf_.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  }
+  template <class T>
+  void put_array(const T* p, std::size_t n) {
+    put<std::uint64_t>(n);
+    buf_.append(reinterpret_cast<const char*>(p), n * sizeof(T));
+  }
+  void put_string(const std::string& s) { put_array(s.data(), s.size()); }
+  void put_matrix(const SparseMatrixD& A) {
+    SparseMatrixD M = A;
+    M.makeCompressed();
+    put<std::int64_t>(M.rows());
+    put<std::int64_t>(M.cols());
+    put_array(M.outerIndexPtr(), static_cast<std::size_t>(M.cols()) + 1);
+    put_array(M.innerIndexPtr(), static_cast<std::size_t>(M.nonZeros()));
+    put_array(M.valuePtr(), static_cast<std::size_t>(M.nonZeros()));
+  }
+  const std::string& data() const { return buf_; }
+
+ private:
+  std::string buf_;
+};
+
+class Reader {
+ public:
+  Reader(const std::string& path, const char* data, std::size_t size)
+      : path_(path), p_(data), end_(data + size) {}
+  template <class T>
+  T get() {
+    T v;
+    need(sizeof(T));
+    std::memcpy(&v, p_, sizeof(T));
+    p_ += sizeof(T);
+    return v;
+  }
+  template <class T>
+  std::vector<T> get_array(std::size_t expected = SIZE_MAX) {
+    const auto n = get<std::uint64_t>();
+    DWPLAN_REQUIRE(
+        expected == SIZE_MAX || n == expected,
+        "tree file " << path_ << ": malformed array of " << n << " entries, expected " << expected);
+    DWPLAN_REQUIRE(n <= static_cast<std::uint64_t>(end_ - p_) / sizeof(T),
+                   "tree file " << path_ << ": malformed array length " << n);
+    std::vector<T> v(n);
+    need(n * sizeof(T));
+    if (n > 0) std::memcpy(v.data(), p_, n * sizeof(T));
+    p_ += n * sizeof(T);
+    return v;
+  }
+  std::string get_string() {
+    const std::vector<char> c = get_array<char>();
+    return std::string(c.begin(), c.end());
+  }
+  SparseMatrixD get_matrix() {
+    const auto rows = get<std::int64_t>();
+    const auto cols = get<std::int64_t>();
+    DWPLAN_REQUIRE(rows >= 0 && cols >= 0 && rows < (1ll << 31) && cols < (1ll << 31),
+                   "tree file " << path_ << ": malformed matrix size " << rows << " x " << cols);
+    const auto outer = get_array<int>(static_cast<std::size_t>(cols) + 1);
+    const auto inner = get_array<int>();
+    const auto values = get_array<double>(inner.size());
+    DWPLAN_REQUIRE(outer.front() == 0 && outer.back() == static_cast<int>(inner.size()),
+                   "tree file " << path_ << ": malformed matrix column pointers");
+    for (std::int64_t c = 0; c < cols; ++c)
+      DWPLAN_REQUIRE(outer[c] <= outer[c + 1],
+                     "tree file " << path_ << ": malformed matrix column pointers");
+    for (int i : inner)
+      DWPLAN_REQUIRE(i >= 0 && i < rows, "tree file " << path_ << ": row index " << i
+                                                      << " out of range [0, " << rows << ")");
+    SparseMatrixD M(rows, cols);
+    M.reserve(static_cast<Eigen::Index>(inner.size()));
+    for (std::int64_t c = 0; c < cols; ++c) {
+      M.startVec(c);
+      for (int t = outer[c]; t < outer[c + 1]; ++t) {
+        DWPLAN_REQUIRE(t == outer[c] || inner[t] > inner[t - 1],
+                       "tree file " << path_ << ": unsorted row indices in column " << c);
+        M.insertBack(inner[t], c) = values[t];
+      }
+    }
+    M.finalize();
+    return M;
+  }
+  bool at_end() const { return p_ == end_; }
+
+ private:
+  void need(std::size_t n) const {
+    DWPLAN_REQUIRE(static_cast<std::size_t>(end_ - p_) >= n,
+                   "tree file " << path_ << ": malformed payload (ends early)");
+  }
+  std::string path_;
+  const char* p_;
+  const char* end_;
+};
+
+void put_level(Writer& w, const TreeLevelSummary& s) {
+  w.put<std::int32_t>(s.level);
+  w.put<std::uint8_t>(s.identity_basis ? 1 : 0);
+  for (std::int64_t v :
+       {s.dim, s.next_dim, s.wavelet_dim, s.nnz_operator, s.nnz_basis_change, s.nnz_wavelets,
+        s.nnz_scaling, s.blocks, s.separator_columns, s.rank_count})
+    w.put(v);
+  for (double v : {s.tolerance, s.precision, s.orthonormality_error, s.scaling_orthonormality_error,
+                   s.wavelet_orthonormality_error, s.wavelet_scaling_error, s.qr_seconds,
+                   s.operator_seconds, s.wavelet_seconds, s.check_seconds, s.seconds})
+    w.put(v);
+}
+
+TreeLevelSummary get_level(Reader& r) {
+  TreeLevelSummary s;
+  s.level = r.get<std::int32_t>();
+  s.identity_basis = r.get<std::uint8_t>() != 0;
+  for (std::int64_t* v : {&s.dim, &s.next_dim, &s.wavelet_dim, &s.nnz_operator, &s.nnz_basis_change,
+                          &s.nnz_wavelets, &s.nnz_scaling, &s.blocks, &s.separator_columns})
+    *v = r.get<std::int64_t>();
+  s.rank_count = r.get<std::int64_t>();
+  for (double* v :
+       {&s.tolerance, &s.precision, &s.orthonormality_error, &s.scaling_orthonormality_error,
+        &s.wavelet_orthonormality_error, &s.wavelet_scaling_error, &s.qr_seconds,
+        &s.operator_seconds, &s.wavelet_seconds, &s.check_seconds, &s.seconds})
+    *v = r.get<double>();
+  return s;
+}
+
+}  // namespace
+
+/// Serialization access to the tree's private members.
+struct TreeAccess {
+  static std::string payload(const DiffusionWaveletTree& t) {
+    Writer w;
+    const TreeOptions& o = t.options_;
+    w.put(o.precision);
+    w.put<std::int32_t>(o.max_levels);
+    w.put<std::int64_t>(o.stop_dim);
+    w.put<std::int32_t>(static_cast<std::int32_t>(o.engine));
+    w.put<std::int32_t>(o.threads);
+    w.put(o.drop_threshold);
+    w.put<std::int64_t>(o.block_size);
+    w.put<std::uint8_t>(o.compute_wavelets ? 1 : 0);
+    w.put(o.identity_rank_ratio);
+    w.put<std::uint8_t>(o.count_rank_first ? 1 : 0);
+    const TreeSummary& s = t.summary_;
+    w.put_string(s.engine);
+    w.put_string(s.stop_reason);
+    w.put<std::int32_t>(s.threads);
+    for (double v : {s.precision, s.drop_threshold, s.max_precision_error,
+                     s.max_orthonormality_error, s.seconds})
+      w.put(v);
+    w.put<std::int64_t>(s.total_nnz);
+    w.put<std::uint64_t>(s.levels.size());
+    for (const auto& l : s.levels) put_level(w, l);
+    w.put_array(t.dims_.data(), t.dims_.size());
+    const int J = t.levels();
+    for (int j = 0; j <= J; ++j) {
+      w.put_matrix(t.operators_[j]);
+      w.put_matrix(t.scaling_[j]);
+      if (j < J) {
+        w.put_matrix(t.basis_change_[j]);
+        w.put_matrix(t.wavelets_[j]);
+        w.put_array(t.pivots_[j].data(), t.pivots_[j].size());
+      }
+    }
+    return w.data();
+  }
+
+  static DiffusionWaveletTree from_payload(const std::string& path, const std::string& data,
+                                           std::uint64_t fingerprint) {
+    Reader r(path, data.data(), data.size());
+    DiffusionWaveletTree t;
+    t.fingerprint_ = fingerprint;
+    TreeOptions& o = t.options_;
+    o.precision = r.get<double>();
+    o.max_levels = r.get<std::int32_t>();
+    o.stop_dim = r.get<std::int64_t>();
+    const auto engine = r.get<std::int32_t>();
+    DWPLAN_REQUIRE(engine == 0 || engine == 1,
+                   "tree file " << path << ": unknown QR engine code " << engine);
+    o.engine = static_cast<kernels::QrEngineKind>(engine);
+    o.threads = r.get<std::int32_t>();
+    o.drop_threshold = r.get<double>();
+    o.block_size = r.get<std::int64_t>();
+    o.compute_wavelets = r.get<std::uint8_t>() != 0;
+    o.identity_rank_ratio = r.get<double>();
+    o.count_rank_first = r.get<std::uint8_t>() != 0;
+    TreeSummary& s = t.summary_;
+    s.engine = r.get_string();
+    s.stop_reason = r.get_string();
+    s.threads = r.get<std::int32_t>();
+    for (double* v : {&s.precision, &s.drop_threshold, &s.max_precision_error,
+                      &s.max_orthonormality_error, &s.seconds})
+      *v = r.get<double>();
+    s.total_nnz = r.get<std::int64_t>();
+    const auto nlev = r.get<std::uint64_t>();
+    DWPLAN_REQUIRE(nlev >= 1 && nlev <= 65,
+                   "tree file " << path << ": malformed level count " << nlev);
+    for (std::uint64_t i = 0; i < nlev; ++i) s.levels.push_back(get_level(r));
+    t.dims_ = r.get_array<std::int64_t>(nlev);
+    const int J = static_cast<int>(nlev) - 1;
+    for (int j = 0; j <= J; ++j) {
+      t.operators_.push_back(r.get_matrix());
+      t.scaling_.push_back(r.get_matrix());
+      const std::int64_t nj = t.dims_[j];
+      DWPLAN_REQUIRE(
+          t.operators_[j].rows() == nj && t.operators_[j].cols() == nj &&
+              t.scaling_[j].rows() == t.dims_[0] && t.scaling_[j].cols() == nj,
+          "tree file " << path << ": level " << j << " matrices do not match |X_j| = " << nj);
+      if (j < J) {
+        t.basis_change_.push_back(r.get_matrix());
+        t.wavelets_.push_back(r.get_matrix());
+        t.pivots_.push_back(r.get_array<std::int64_t>(static_cast<std::size_t>(t.dims_[j + 1])));
+        DWPLAN_REQUIRE(t.basis_change_[j].rows() == nj &&
+                           t.basis_change_[j].cols() == t.dims_[j + 1] &&
+                           t.wavelets_[j].rows() == nj,
+                       "tree file " << path << ": level " << j << " basis sizes are inconsistent");
+      }
+    }
+    DWPLAN_REQUIRE(r.at_end(), "tree file " << path << ": trailing bytes after the payload");
+    return t;
+  }
+};
+
+std::uint64_t chain_fingerprint(const TransitionMatrix& P_in) {
+  TransitionMatrix P = P_in;
+  P.makeCompressed();
+  const std::int64_t dims[2] = {P.rows(), P.cols()};
+  std::uint64_t h = fnv1a(dims, sizeof(dims));
+  h = fnv1a(P.outerIndexPtr(), sizeof(int) * (P.outerSize() + 1), h);
+  h = fnv1a(P.innerIndexPtr(), sizeof(int) * P.nonZeros(), h);
+  h = fnv1a(P.valuePtr(), sizeof(double) * P.nonZeros(), h);
+  return h == 0 ? 1 : h;  // 0 is reserved for "no expectation"
+}
+
+void save_tree(const DiffusionWaveletTree& tree, const std::string& path) {
+  const std::string payload = TreeAccess::payload(tree);
+  const std::uint64_t size = payload.size();
+  const std::uint64_t fp = tree.chain_fingerprint();
+  const std::uint64_t checksum = fnv1a(payload.data(), payload.size());
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    DWPLAN_REQUIRE(out.good(), "tree file " << path << ": cannot open " << tmp << " for writing");
+    out.write(kMagic, sizeof(kMagic));
+    out.write(reinterpret_cast<const char*>(&kTreeFileVersion), sizeof(kTreeFileVersion));
+    out.write(reinterpret_cast<const char*>(&size), sizeof(size));
+    out.write(reinterpret_cast<const char*>(&fp), sizeof(fp));
+    out.write(reinterpret_cast<const char*>(&checksum), sizeof(checksum));
+    out.write(payload.data(), static_cast<std::streamsize>(payload.size()));
+    out.flush();
+    DWPLAN_REQUIRE(out.good(), "tree file " << path << ": write to " << tmp << " failed");
+  }
+  DWPLAN_REQUIRE(std::rename(tmp.c_str(), path.c_str()) == 0,
+                 "tree file " << path << ": cannot rename " << tmp << " into place");
+}
+
+DiffusionWaveletTree load_tree(const std::string& path, std::uint64_t expected_fingerprint) {
+  std::ifstream in(path, std::ios::binary);
+  DWPLAN_REQUIRE(in.good(), "tree file " << path << ": cannot open for reading");
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  DWPLAN_REQUIRE(bytes.size() >= kHeaderSize, "tree file "
+                                                  << path << ": truncated (" << bytes.size()
+                                                  << " bytes, header needs " << kHeaderSize << ")");
+  DWPLAN_REQUIRE(std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) == 0,
+                 "tree file " << path << ": not a dwplan tree file (bad magic)");
+  std::uint32_t version;
+  std::uint64_t size, fp, checksum;
+  std::memcpy(&version, bytes.data() + 8, 4);
+  std::memcpy(&size, bytes.data() + 12, 8);
+  std::memcpy(&fp, bytes.data() + 20, 8);
+  std::memcpy(&checksum, bytes.data() + 28, 8);
+  DWPLAN_REQUIRE(version == kTreeFileVersion,
+                 "tree file " << path << ": version " << version << " is not supported (expected "
+                              << kTreeFileVersion << "; rebuild the tree with this dwplan)");
+  DWPLAN_REQUIRE(bytes.size() - kHeaderSize >= size,
+                 "tree file " << path << ": truncated (payload has " << bytes.size() - kHeaderSize
+                              << " of " << size << " bytes)");
+  DWPLAN_REQUIRE(bytes.size() - kHeaderSize == size,
+                 "tree file " << path << ": " << bytes.size() - kHeaderSize - size
+                              << " unexpected bytes after the payload");
+  const std::string payload = bytes.substr(kHeaderSize);
+  const std::uint64_t actual = fnv1a(payload.data(), payload.size());
+  DWPLAN_REQUIRE(actual == checksum, "tree file " << path << ": corrupted (checksum " << std::hex
+                                                  << actual << " != stored " << checksum << ")");
+  DWPLAN_REQUIRE(expected_fingerprint == 0 || fp == expected_fingerprint,
+                 "tree file " << path << ": built for a different chain (fingerprint " << std::hex
+                              << fp << ", this chain has " << expected_fingerprint << ")");
+  return TreeAccess::from_payload(path, payload, fp);
+}
+
+DiffusionWaveletTree load_tree_for(const std::string& path, const TransitionMatrix& P) {
+  return load_tree(path, chain_fingerprint(P));
+}
+
+}  // namespace dwplan
