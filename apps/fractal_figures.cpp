@@ -69,6 +69,22 @@ void add_values(plot::Panel& p, const WorldView& view, const Eigen::VectorXd& va
 }
 
 // The best constant shift of a onto b over finite entries: mean(b − a).
+// A map of `values` on the colour scale [0, hi] that the figure's panels share (so that they
+// compare by colour): walls, the `highlight`ed rooms (outlined, when given), start and goal.
+void add_shared_scale_panel(plot::Figure& f, const WorldView& view, const std::string& title,
+                            const Eigen::VectorXd& values, double hi, const std::string& label,
+                            const std::vector<plot::Rect>& highlight = {}) {
+  plot::Panel& p = map_panel(f, view, title);
+  add_values(p, view, values);
+  add_walls(p, view);
+  if (!highlight.empty()) p.add_rectangle_outlines(highlight, kGoal, 2.5, "rooms on the way");
+  add_start_goal(p, view, false);
+  p.color_scale.automatic = false;
+  p.color_scale.lo = 0;
+  p.color_scale.hi = hi;
+  p.color_scale.label = label;
+}
+
 double best_offset(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
   double sum = 0;
   std::int64_t n = 0;
@@ -189,14 +205,7 @@ plot::Figure plot_cost_and_values(const WorldView& view, const Eigen::VectorXd& 
   const Eigen::VectorXd v0 = v.array() - finite_min(v);
   const double hi = std::max(finite_max(v0), 1e-12);
   const auto add_value_panel = [&](const std::string& title, const Eigen::VectorXd& values) {
-    plot::Panel& p = map_panel(f, view, title);
-    add_values(p, view, values);
-    add_walls(p, view);
-    add_start_goal(p, view, false);
-    p.color_scale.automatic = false;
-    p.color_scale.lo = 0;
-    p.color_scale.hi = hi;
-    p.color_scale.label = "value (shared scale)";
+    add_shared_scale_panel(f, view, title, values, hi, "value (shared scale)");
   };
   add_value_panel("value v(x) (full resolution)", v0);
   for (const StateFunction& s : v_hat) {
@@ -248,29 +257,23 @@ plot::Figure plot_level_accuracy(const std::vector<LevelPoint>& levels) {
   }
   const auto x_range = std::make_pair(*std::min_element(level.begin(), level.end()) - 0.5,
                                       *std::max_element(level.begin(), level.end()) + 0.5);
-  plot::Panel& p1 = f.add_panel();
-  p1.title = "RMS error of v_hat_j against v";
-  p1.x_label = "level j";
-  p1.y_label = "RMS v error";
-  p1.log_y = true;
-  p1.x_range = x_range;
-  p1.add_series(level, rms, "RMS |v - v_hat_j| (offset removed)", plot::palette(0));
-
-  plot::Panel& p2 = f.add_panel();
-  p2.title = "Number of bases |X_j|";
-  p2.x_label = "level j";
-  p2.y_label = "bases";
-  p2.log_y = true;
-  p2.x_range = x_range;
-  p2.add_series(level, bases, "|X_j|", plot::palette(1));
-
-  plot::Panel& p3 = f.add_panel();
-  p3.title = warm.empty() ? "Solver iterations (no iteratively solved level)"
-                          : "Solver iterations, iteratively solved levels";
-  p3.x_label = "level j";
-  p3.y_label = "iterations";
-  p3.log_y = true;
-  p3.x_range = x_range;
+  // The three panels share the level axis and a log y axis.
+  const auto level_panel = [&](const std::string& title,
+                               const std::string& y_label) -> plot::Panel& {
+    plot::Panel& p = f.add_panel();
+    p.title = title;
+    p.x_label = "level j";
+    p.y_label = y_label;
+    p.log_y = true;
+    p.x_range = x_range;
+    return p;
+  };
+  level_panel("RMS error of v_hat_j against v", "RMS v error")
+      .add_series(level, rms, "RMS |v - v_hat_j| (offset removed)", plot::palette(0));
+  level_panel("Number of bases |X_j|", "bases").add_series(level, bases, "|X_j|", plot::palette(1));
+  plot::Panel& p3 = level_panel(warm.empty() ? "Solver iterations (no iteratively solved level)"
+                                             : "Solver iterations, iteratively solved levels",
+                                "iterations");
   p3.add_series(warm_l, warm, "warm start (from level j+1)", plot::palette(2));
   p3.add_series(cold_l, cold, "cold start (from 1)", plot::palette(1), true);
   return f;
@@ -287,19 +290,9 @@ plot::Figure plot_error_before_after(const WorldView& view, const Eigen::VectorX
   f.width = 1200;
   f.height = 580;
   const double hi = std::max({finite_max(error_before), finite_max(error_after), 1e-12});
-  const auto add = [&](const std::string& title, const Eigen::VectorXd& e) {
-    plot::Panel& p = map_panel(f, view, title);
-    add_values(p, view, e);
-    add_walls(p, view);
-    if (!highlight.empty()) p.add_rectangle_outlines(highlight, kGoal, 2.5, "rooms on the way");
-    add_start_goal(p, view, false);
-    p.color_scale.automatic = false;
-    p.color_scale.lo = 0;
-    p.color_scale.hi = hi;
-    p.color_scale.label = "|v - v_hat| (shared scale)";
-  };
-  add("before local planning", error_before);
-  add("after local planning", error_after);
+  const std::string label = "|v - v_hat| (shared scale)";
+  add_shared_scale_panel(f, view, "before local planning", error_before, hi, label, highlight);
+  add_shared_scale_panel(f, view, "after local planning", error_after, hi, label, highlight);
   return f;
 }
 

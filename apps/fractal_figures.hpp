@@ -13,7 +13,7 @@
 #include "dwplan/world/fractal_world.hpp"
 #include "dwplan/world/state_set.hpp"
 #include "dwplan/world/world.hpp"
-#include "plot_canvas.hpp"
+#include "plot/plot.hpp"
 
 namespace dwplan::cli {
 

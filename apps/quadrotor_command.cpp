@@ -45,7 +45,7 @@
 #include "dwplan/quadrotor/quadrotor_outer_loop.hpp"
 #include "dwplan/quadrotor/quadrotor_tasks.hpp"
 #include "dwplan/quadrotor/reduced_quadrotor.hpp"
-#include "plot_canvas.hpp"
+#include "plot/plot.hpp"
 #include "progress.hpp"
 #include "quadrotor_figures.hpp"
 

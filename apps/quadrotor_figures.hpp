@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "plot_canvas.hpp"
+#include "plot/plot.hpp"
 
 namespace dwplan::cli {
 

@@ -8,7 +8,7 @@ packages=(
   libeigen3-dev libsuitesparse-dev libtbb-dev libomp-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libnanoflann-dev libcli11-dev nlohmann-json3-dev libspectra-dev
-  libarpack2-dev libcairo2-dev fonts-dejavu-core
+  libarpack2-dev libcairo2-dev fonts-dejavu-core graphviz
 )
 
 missing=()

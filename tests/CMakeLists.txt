@@ -67,7 +67,7 @@ dwplan_add_test(kronecker_tests
 
 # Passive transition from a continuous state, receding-horizon control, the closed loop (issue 5).
 dwplan_add_test(control_tests
-  SOURCES control_test.cpp closed_loop_test.cpp
+  SOURCES control_test.cpp closed_loop_test.cpp run_statistics_test.cpp
   LIBS dwplan_control dwplan_planning)
 
 # The matrix-free Bellman completion on a Kronecker chain vs UMFPACK on the product (issue 6).
@@ -95,11 +95,32 @@ add_test(NAME cli_tests
                  -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
 
-# find_package(dwplan) from an installed tree builds and runs a tiny consumer.
+# The user's examples (examples/, a standalone find_package project) built in the main build
+# too, so a broken example fails the normal build, and run on their small default sizes.
+foreach(example fractal_pipeline kronecker_model)
+  add_executable(example_${example} ${PROJECT_SOURCE_DIR}/examples/${example}.cpp)
+  target_link_libraries(example_${example} PRIVATE dwplan dwplan_build_flags)
+endforeach()
+add_test(NAME example_fractal_pipeline
+         COMMAND example_fractal_pipeline ${PROJECT_SOURCE_DIR}/datasets/worlds/two_rooms.json)
+add_test(NAME example_kronecker_model COMMAND example_kronecker_model)
+
+# docs/pipeline.svg is rendered from docs/pipeline.dot (scripts/render_design.sh): re-render
+# into the build tree and fail when the committed picture is stale.
+find_program(DWPLAN_DOT dot)
+if(DWPLAN_DOT)
+  add_test(NAME design_picture_current
+           COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/render_design.sh
+                   --check ${CMAKE_CURRENT_BINARY_DIR}/design_work)
+endif()
+
+# find_package(dwplan) from an installed tree builds and runs a tiny consumer and the examples.
 if(NOT DWPLAN_SANITIZE)
   add_test(NAME consumer_find_package
            COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR}
                    -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+                   -DEXAMPLES_DIR=${PROJECT_SOURCE_DIR}/examples
+                   -DWORLD=${PROJECT_SOURCE_DIR}/datasets/worlds/two_rooms.json
                    -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
   set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)

@@ -1,4 +1,4 @@
-// Figures (plot_canvas, fractal_figures), the fractal command's configuration and progress:
+// Figures (plot/, fractal_figures), the fractal command's configuration and progress:
 // files are written atomically and decode, the colour map is perceptually ordered, and bad
 // configuration is rejected by name.
 #include <cairo.h>
@@ -18,7 +18,7 @@
 #include "dwplan/world/fractal_world.hpp"
 #include "fractal_config.hpp"
 #include "fractal_figures.hpp"
-#include "plot_canvas.hpp"
+#include "plot/plot.hpp"
 #include "progress.hpp"
 
 namespace dwplan::cli {

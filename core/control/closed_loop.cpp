@@ -7,6 +7,7 @@
 #include <memory>
 #include <optional>
 #include <random>
+#include <tuple>
 #include <utility>
 
 #include "dwplan/error.hpp"
@@ -150,15 +151,12 @@ std::function<bool(const Eigen::VectorXd&)> goal_ball(Eigen::VectorXd center, do
 ClosedLoopStats closed_loop_stats(const std::vector<ClosedLoopRun>& runs) {
   ClosedLoopStats s;
   s.runs = static_cast<int>(runs.size());
-  double st = 0, sc = 0, su = 0, contacts = 0;
+  double contacts = 0;
   for (const ClosedLoopRun& r : runs) {
     contacts += static_cast<double>(r.contacts);
     switch (r.outcome) {
       case ClosedLoopOutcome::goal:
         ++s.successes;
-        st += r.time;
-        sc += r.cost;
-        su += r.control_cost;
         break;
       case ClosedLoopOutcome::collision:
         ++s.collisions;
@@ -175,21 +173,10 @@ ClosedLoopStats closed_loop_stats(const std::vector<ClosedLoopRun>& runs) {
     s.success_rate = static_cast<double>(s.successes) / s.runs;
     s.mean_contacts = contacts / s.runs;
   }
-  if (s.successes > 0) {
-    s.mean_time = st / s.successes;
-    s.mean_cost = sc / s.successes;
-    s.mean_control_cost = su / s.successes;
-  }
-  if (s.successes > 1) {
-    double vt = 0, vc = 0;
-    for (const ClosedLoopRun& r : runs) {
-      if (r.outcome != ClosedLoopOutcome::goal) continue;
-      vt += (r.time - s.mean_time) * (r.time - s.mean_time);
-      vc += (r.cost - s.mean_cost) * (r.cost - s.mean_cost);
-    }
-    s.std_time = std::sqrt(vt / (s.successes - 1));
-    s.std_cost = std::sqrt(vc / (s.successes - 1));
-  }
+  const auto goal = [](const ClosedLoopRun& r) { return r.outcome == ClosedLoopOutcome::goal; };
+  std::tie(s.mean_time, s.std_time) = success_mean_std(runs, goal, &ClosedLoopRun::time);
+  std::tie(s.mean_cost, s.std_cost) = success_mean_std(runs, goal, &ClosedLoopRun::cost);
+  s.mean_control_cost = success_mean_std(runs, goal, &ClosedLoopRun::control_cost).first;
   return s;
 }
 

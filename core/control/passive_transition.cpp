@@ -1,5 +1,5 @@
 // The passive transition from a continuous state to the samples (eq. approx_Gaussian), with the
-// chain's exact rule (see kernels/src/transition_assembly.cpp).
+// chain's exact rule: the row pieces of dwplan/kernels/truncated_gaussian.hpp, as the assembly.
 #include "dwplan/control/passive_transition.hpp"
 
 #include <algorithm>
@@ -10,38 +10,11 @@
 
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/transition_assembly.hpp"
+#include "dwplan/kernels/truncated_gaussian.hpp"
 
 namespace dwplan {
 
 namespace {
-
-// The same in-place row-major Cholesky as the assembly kernel (so a row is reproduced bit for bit).
-bool cholesky_lower(double* a, int d) {
-  for (int j = 0; j < d; ++j) {
-    double diag = a[j * d + j];
-    for (int k = 0; k < j; ++k) diag -= a[j * d + k] * a[j * d + k];
-    if (!(diag > 0) || !std::isfinite(diag)) return false;
-    const double ljj = std::sqrt(diag);
-    a[j * d + j] = ljj;
-    for (int i = j + 1; i < d; ++i) {
-      double s = a[i * d + j];
-      for (int k = 0; k < j; ++k) s -= a[i * d + k] * a[j * d + k];
-      a[i * d + j] = s / ljj;
-    }
-  }
-  return true;
-}
-
-double whitened_norm2(const double* l, int d, double* v) {
-  double q = 0;
-  for (int i = 0; i < d; ++i) {
-    double s = v[i];
-    for (int k = 0; k < i; ++k) s -= l[i * d + k] * v[k];
-    v[i] = s / l[i * d + i];
-    q += v[i] * v[i];
-  }
-  return q;
-}
 
 std::string format_state(const Eigen::VectorXd& x) {
   std::ostringstream out;
@@ -95,28 +68,25 @@ Eigen::SparseVector<double> transition_unchecked(const MarkovChain& chain,
   for (int r = 0; r < d; ++r)
     for (int c = 0; c < d; ++c) cov[r * d + c] = m.cov(r, c);
   std::copy(cov, cov + d * d, l);
-  DWPLAN_REQUIRE(m.mean.allFinite() && cholesky_lower(l, d),
+  DWPLAN_REQUIRE(m.mean.allFinite() && kernels::cholesky_lower(l, d),
                  "passive transition: the one-step covariance at x_cur = "
                      << format_state(x_cur)
                      << " is not positive definite or its mean is not finite");
 
   const double r = options.mahalanobis_radius;
   const double r2 = r * r;
-  const double radius =
-      r * std::sqrt(kernels::max_eigenvalue_symmetric(cov, d)) * (1.0 + 1e-12);  // as the kernel
   std::vector<kernels::Neighbour> nb;
-  index.radius_search(m.mean.data(), radius, nb, kernels::NeighbourIndex::Order::by_index);
+  index.radius_search(m.mean.data(), kernels::search_radius(cov, d, r), nb,
+                      kernels::NeighbourIndex::Order::by_index);
 
   std::vector<int> cols;
   std::vector<double> vals;
   cols.reserve(nb.size());
   vals.reserve(nb.size());
   double qmin = std::numeric_limits<double>::infinity();
-  double v[kMaxStateDim];
   for (const kernels::Neighbour& cand : nb) {
     const double* xm = x.row(cand.index).data();
-    for (int i = 0; i < d; ++i) v[i] = xm[i] - m.mean[i];
-    const double q = whitened_norm2(l, d, v);
+    const double q = kernels::mahalanobis2(l, d, xm, m.mean.data());
     if (!(q <= r2)) continue;
     if (world != nullptr && !world->segment_free(x_cur.data(), xm)) continue;
     cols.push_back(cand.index);
@@ -129,23 +99,14 @@ Eigen::SparseVector<double> transition_unchecked(const MarkovChain& chain,
                                     << r << " of its one-step mean with a collision-free segment; "
                                     << "is x_cur inside an obstacle or far from every sample?)");
   const double* dens = options.importance_weights ? chain.density.data() : nullptr;
-  std::size_t k_out = 0;
-  double sum = 0;
-  for (std::size_t k = 0; k < cols.size(); ++k) {
-    double weight = std::exp(-0.5 * (vals[k] - qmin));
-    if (dens) weight /= dens[cols[k]];
-    if (weight == 0) continue;
-    cols[k_out] = cols[k];
-    vals[k_out] = weight;
-    sum += weight;
-    ++k_out;
-  }
-  DWPLAN_REQUIRE(sum > 0 && std::isfinite(sum), "passive transition: weight sum "
-                                                    << sum << " at x_cur = " << format_state(x_cur)
-                                                    << " (density values must be positive)");
+  const kernels::GaussianRow g =
+      kernels::normalize_gaussian_row(cols.data(), vals.data(), 0, cols.size(), qmin, dens);
+  DWPLAN_REQUIRE(g.sum > 0 && std::isfinite(g.sum),
+                 "passive transition: weight sum " << g.sum << " at x_cur = " << format_state(x_cur)
+                                                   << " (density values must be positive)");
   Eigen::SparseVector<double> p(n);
-  p.reserve(static_cast<Eigen::Index>(k_out));
-  for (std::size_t k = 0; k < k_out; ++k) p.insertBack(cols[k]) = vals[k] / sum;
+  p.reserve(static_cast<Eigen::Index>(g.end));
+  for (std::size_t k = 0; k < g.end; ++k) p.insertBack(cols[k]) = vals[k];
   return p;
 }
 

@@ -1,4 +1,5 @@
 # Phase (iv): local planning (Algorithm 3) and its variants.
 dwplan_add_component(dwplan_local
-  SOURCES local_planner.cpp
+  SOURCES local_plan_options.cpp occupancy.cpp augmented_wavelets.cpp stationary_refinement.cpp
+          bellman_region.cpp local_planner.cpp weighted_value_error.cpp
   DEPENDS dwplan_planning dwplan_tree)

@@ -148,15 +148,9 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
                   "M_" << j << " has " << out.dim << " rows, tree dim " << tree.dim(j));
     Eigen::VectorXd start =
         j == J ? Eigen::VectorXd::Ones(out.dim) : Eigen::VectorXd(tree.basis_change(j) * w_next);
-    EigenOptions eo;
-    eo.tolerance = options.tolerance;
-    eo.max_iterations = options.max_iterations;
-    eo.krylov_dimension = options.krylov_dimension;
-    eo.perron = false;  // compressed eigenvectors need not be positive
+    const EigenOptions eo = detail::level_eigen_options(options);
     EigenResult solved;
-    const bool dense = out.dim <= options.dense_max_size ||
-                       (options.solver == LevelSolver::arnoldi && out.dim < 3);
-    if (dense) {
+    if (detail::solves_densely(options.solver, options.dense_max_size, out.dim)) {
       out.method = "dense";
       solved = dense_eigen(stored_dense ? Mjd : Eigen::MatrixXd(Mj), eo);
     } else {
@@ -171,10 +165,9 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
         EigenOptions o = eo;
         o.start = s;
         if (o.krylov_dimension > out.dim) o.krylov_dimension = 0;
-        return options.solver == LevelSolver::power ? power_iteration(op, o)
-                                                    : arnoldi_spectra(op, o);
+        return detail::solve_level(options.solver, op, o);
       };
-      if (!(start.norm() > 0) || !start.allFinite()) start = Eigen::VectorXd::Ones(out.dim);
+      start = detail::usable_start(std::move(start));
       solved = run(start);
       if (options.cold_start_reference) {
         const EigenResult cold = run(Eigen::VectorXd::Ones(out.dim));
@@ -185,23 +178,11 @@ PlanResult plan_multiscale(const DiffusionWaveletTree& tree, const TransitionMat
         result.total_cold_matvecs += cold.matvecs;
       }
     }
-    out.status = solved.status;
-    out.message = solved.message;
-    out.lambda = solved.lambda;
-    out.residual = solved.residual;
-    out.iterations = solved.iterations;
-    out.matvecs = solved.matvecs;
-    out.seconds = solved.seconds;
-    result.total_matvecs += solved.matvecs;
-    // Keep the best available vector; orient it like the warm start (the coarsest: Σ Φ_J w > 0).
-    Eigen::VectorXd w = solved.z.size() == out.dim ? solved.z : start;
-    if (j == J) {
-      if (unpack_to_states(tree, j, w).sum() < 0) w = -w;
-    } else if (w.dot(start) < 0) {
-      w = -w;
-    }
-    out.w = w;
-    w_next = w;
+    detail::record_level_solve(solved, out, result);
+    out.w = detail::oriented_level_vector(solved, start, j == J, [&](const Eigen::VectorXd& w) {
+      return unpack_to_states(tree, j, w).sum();
+    });
+    w_next = out.w;
   }
   // Worst status over the levels; message of the first (coarsest) non-converged one.
   detail::summarize_level_statuses(result);

@@ -132,6 +132,20 @@ void check_expansion(const char* what, const SeparableExpansion& e, Eigen::Index
                       << " states");
 }
 
+// The rank-revealing factorization of separable_expansion: W Π = Q R (column pivoting), so
+// W = Q_r (R_r Πᵀ) up to the dropped block (|R_tt| ≤ 1e-15 |R_00| for t ≥ r):
+// α = Q[:, <r], β = (R[<r, :] Πᵀ)ᵀ, r ≥ 1.
+SeparableExpansion pivoted_expansion(const Eigen::MatrixXd& W) {
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(W);
+  qr.setThreshold(1e-15);
+  const Eigen::Index r = std::max<Eigen::Index>(1, qr.rank());
+  SeparableExpansion out;
+  out.alpha = qr.householderQ() * Eigen::MatrixXd::Identity(W.rows(), r);
+  const Eigen::MatrixXd R = qr.matrixR().topRows(r).triangularView<Eigen::Upper>();
+  out.beta = (R * qr.colsPermutation().transpose()).transpose();
+  return out;
+}
+
 // separable_expansion for a wide W (n0 × rest, rest > n0, e.g. 200 × 40,000 for three axes):
 // the same rank-revealing factorization through a blocked (BLAS-3) QR of the tall Wᵀ first,
 //   Wᵀ = Q_1 R_1,  R_1ᵀ Π = Q_2 R_2 (column pivoting, n0 × n0),
@@ -148,14 +162,9 @@ SeparableExpansion wide_expansion(const Eigen::VectorXd& weights, Eigen::Index n
       Eigen::Map<const Eigen::MatrixXd>(weights.data(), rest, n0));
   const Eigen::MatrixXd R1t =
       Eigen::MatrixXd(qr1.matrixQR().topRows(n0).triangularView<Eigen::Upper>()).transpose();
-  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr2(R1t);
-  qr2.setThreshold(1e-15);
-  const Eigen::Index r = std::max<Eigen::Index>(1, qr2.rank());
-  SeparableExpansion out;
-  out.alpha = qr2.householderQ() * Eigen::MatrixXd::Identity(n0, r);
-  const Eigen::MatrixXd R2 = qr2.matrixR().topRows(r).triangularView<Eigen::Upper>();
-  Eigen::MatrixXd B = Eigen::MatrixXd::Zero(rest, r);
-  B.topRows(n0) = (R2 * qr2.colsPermutation().transpose()).transpose();
+  SeparableExpansion out = pivoted_expansion(R1t);  // α = Q_2[:, <r], β = (R_2[<r, :] Πᵀ)ᵀ
+  Eigen::MatrixXd B = Eigen::MatrixXd::Zero(rest, out.beta.cols());
+  B.topRows(n0) = out.beta;
   out.beta = qr1.householderQ() * B;
   return out;
 }
@@ -188,15 +197,7 @@ SeparableExpansion separable_expansion(const Eigen::VectorXd& weights, Eigen::In
   DWPLAN_REQUIRE(weights.allFinite(), "separable_expansion: the weights are not finite");
   const Eigen::MatrixXd W =
       Eigen::Map<const RowMajorMatrixD>(weights.data(), n_bar, n_tilde);  // W(i, k)
-  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(W);
-  qr.setThreshold(1e-15);
-  const Eigen::Index r = std::max<Eigen::Index>(1, qr.rank());
-  SeparableExpansion out;
-  out.alpha = qr.householderQ() * Eigen::MatrixXd::Identity(n_bar, r);
-  // W Π = Q R, so W = Q_r (R_r Πᵀ) up to the dropped block (|R_tt| ≤ 1e-15 |R_00| for t ≥ r).
-  const Eigen::MatrixXd R = qr.matrixR().topRows(r).triangularView<Eigen::Upper>();
-  out.beta = (R * qr.colsPermutation().transpose()).transpose();
-  return out;
+  return pivoted_expansion(W);
 }
 
 KroneckerWeightExpansion kronecker_weight_expansion(const Eigen::VectorXd& weights,
@@ -437,8 +438,8 @@ PlanResult plan_kronecker(const std::vector<KroneckerSubspace>& subspaces, const
     for (std::size_t f = 0; f < K; ++f) out.dim *= subspaces[f].tree->dim(j);
     // The operator M_j (timed as compress_seconds).
     const auto t_compress = std::chrono::steady_clock::now();
-    const bool dense_solve = out.dim <= options.dense_max_size ||
-                             (options.solver == LevelSolver::arnoldi && out.dim < 3);
+    const bool dense_solve =
+        detail::solves_densely(options.solver, options.dense_max_size, out.dim);
     const bool explicit_level = dense_solve || (j >= 1 && out.dim <= options.explicit_max_size);
     Eigen::MatrixXd M;
     std::unique_ptr<LinearOperator> op;
@@ -470,12 +471,9 @@ PlanResult plan_kronecker(const std::vector<KroneckerSubspace>& subspaces, const
         change.push_back(make_factor(subspaces[f].tree->basis_change(j)));
       start = kronecker_apply(change, w_next, options.threads);
     }
-    if (!(start.norm() > 0) || !start.allFinite()) start = Eigen::VectorXd::Ones(out.dim);
-    EigenOptions eo;
-    eo.tolerance = options.tolerance;
-    eo.max_iterations = options.max_iterations;
-    eo.krylov_dimension = options.krylov_dimension > out.dim ? 0 : options.krylov_dimension;
-    eo.perron = false;  // compressed eigenvectors need not be positive
+    start = detail::usable_start(std::move(start));
+    EigenOptions eo = detail::level_eigen_options(options);
+    if (eo.krylov_dimension > out.dim) eo.krylov_dimension = 0;
     eo.start = start;
     const auto t_solve = std::chrono::steady_clock::now();
     EigenResult solved;
@@ -485,32 +483,20 @@ PlanResult plan_kronecker(const std::vector<KroneckerSubspace>& subspaces, const
     } else {
       out.method = to_string(options.solver);
       if (!explicit_level) out.method += "/kronecker";
-      solved = options.solver == LevelSolver::power ? power_iteration(*op, eo)
-                                                    : arnoldi_spectra(*op, eo);
+      solved = detail::solve_level(options.solver, *op, eo);
     }
     result.solve_seconds += detail::seconds_since(t_solve);
-    out.status = solved.status;
-    out.message = solved.message;
-    out.lambda = solved.lambda;
-    out.residual = solved.residual;
-    out.iterations = solved.iterations;
-    out.matvecs = solved.matvecs;
-    out.seconds = solved.seconds;
-    result.total_matvecs += solved.matvecs;
-    Eigen::VectorXd w = solved.z.size() == out.dim ? solved.z : start;
-    if (j == J) {
-      // Orient by Σ Φ_J w = (⊗ 1ᵀ Φ^(f)_J) w, without unpacking to N values.
+    detail::record_level_solve(solved, out, result);
+    // At the coarsest level Σ Φ_J w = (⊗ 1ᵀ Φ^(f)_J) w, without unpacking to N values.
+    out.w = detail::oriented_level_vector(solved, start, j == J, [&](const Eigen::VectorXd& w) {
       std::vector<KroneckerFactor> sums;
       for (std::size_t f = 0; f < K; ++f) {
         const SparseMatrixD& phi = subspaces[f].tree->scaling_functions(j);
         sums.emplace_back(Eigen::MatrixXd(Eigen::RowVectorXd::Ones(phi.rows()) * phi));
       }
-      if (kronecker_apply(sums, w, options.threads)[0] < 0) w = -w;
-    } else if (w.dot(start) < 0) {
-      w = -w;
-    }
-    out.w = w;
-    w_next = w;
+      return kronecker_apply(sums, w, options.threads)[0];
+    });
+    w_next = out.w;
   }
   detail::summarize_level_statuses(result);
 

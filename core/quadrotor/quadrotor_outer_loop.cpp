@@ -8,6 +8,7 @@
 #include <exception>
 #include <optional>
 #include <sstream>
+#include <tuple>
 #include <utility>
 
 #include "dwplan/control/closed_loop.hpp"
@@ -268,14 +269,12 @@ Eigen::Vector2d QuadrotorPlan::control(double t) const {
 QuadrotorLoopStats quadrotor_loop_stats(const std::vector<QuadrotorRun>& runs) {
   QuadrotorLoopStats s;
   s.runs = static_cast<int>(runs.size());
-  double st = 0, sl = 0, sr = 0;
+  double sr = 0;
   for (const QuadrotorRun& r : runs) {
     sr += r.replans;
     switch (r.outcome) {
       case QuadrotorOutcome::goal:
         ++s.successes;
-        st += r.time;
-        sl += r.path_length;
         break;
       case QuadrotorOutcome::obstacle:
         ++s.obstacles;
@@ -295,20 +294,10 @@ QuadrotorLoopStats quadrotor_loop_stats(const std::vector<QuadrotorRun>& runs) {
     s.success_rate = static_cast<double>(s.successes) / s.runs;
     s.mean_replans = sr / s.runs;
   }
-  if (s.successes > 0) {
-    s.mean_time = st / s.successes;
-    s.mean_path_length = sl / s.successes;
-  }
-  if (s.successes > 1) {
-    double vt = 0, vl = 0;
-    for (const QuadrotorRun& r : runs) {
-      if (r.outcome != QuadrotorOutcome::goal) continue;
-      vt += (r.time - s.mean_time) * (r.time - s.mean_time);
-      vl += (r.path_length - s.mean_path_length) * (r.path_length - s.mean_path_length);
-    }
-    s.std_time = std::sqrt(vt / (s.successes - 1));
-    s.std_path_length = std::sqrt(vl / (s.successes - 1));
-  }
+  const auto goal = [](const QuadrotorRun& r) { return r.outcome == QuadrotorOutcome::goal; };
+  std::tie(s.mean_time, s.std_time) = success_mean_std(runs, goal, &QuadrotorRun::time);
+  std::tie(s.mean_path_length, s.std_path_length) =
+      success_mean_std(runs, goal, &QuadrotorRun::path_length);
   return s;
 }
 

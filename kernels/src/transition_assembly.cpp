@@ -1,5 +1,6 @@
 // Parallel assembly of the truncated, importance-weighted Gaussian Markov chain
-// (paper eq. approx_Gaussian). See transition_assembly.hpp for the algorithm.
+// (paper eq. approx_Gaussian). See transition_assembly.hpp for the algorithm and
+// truncated_gaussian.hpp for the pieces of one row.
 #include "dwplan/kernels/transition_assembly.hpp"
 
 #include <tbb/parallel_pipeline.h>
@@ -18,6 +19,7 @@
 
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/parallel.hpp"
+#include "dwplan/kernels/truncated_gaussian.hpp"
 
 namespace dwplan::kernels {
 
@@ -25,36 +27,6 @@ namespace {
 
 using StackMatrix =
     Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxStateDim, kMaxStateDim>;
-
-// In-place Cholesky of the d × d row-major SPD matrix a into its lower factor (upper part left
-// as is). Returns false unless every pivot is positive and finite.
-bool cholesky_lower(double* a, int d) {
-  for (int j = 0; j < d; ++j) {
-    double diag = a[j * d + j];
-    for (int k = 0; k < j; ++k) diag -= a[j * d + k] * a[j * d + k];
-    if (!(diag > 0) || !std::isfinite(diag)) return false;
-    const double ljj = std::sqrt(diag);
-    a[j * d + j] = ljj;
-    for (int i = j + 1; i < d; ++i) {
-      double s = a[i * d + j];
-      for (int k = 0; k < j; ++k) s -= a[i * d + k] * a[j * d + k];
-      a[i * d + j] = s / ljj;
-    }
-  }
-  return true;
-}
-
-// ‖L⁻¹ v‖² by forward substitution (v is overwritten).
-double whitened_norm2(const double* l, int d, double* v) {
-  double q = 0;
-  for (int i = 0; i < d; ++i) {
-    double s = v[i];
-    for (int k = 0; k < i; ++k) s -= l[i * d + k] * v[k];
-    v[i] = s / l[i * d + i];
-    q += v[i] * v[i];
-  }
-  return q;
-}
 
 // One pipeline token's buffers, reused for every chunk the token carries.
 struct ChunkWork {
@@ -131,10 +103,7 @@ AssemblyResult assemble_transitions(const NeighbourIndex& index, const StateSet&
                      "assemble_transitions: density[" << m << "] = " << (*density)[m]
                                                       << " must be finite and > 0");
   }
-  // Inflate the Euclidean search ball by a few ulps so that rounding never loses a candidate
-  // the whitened test accepts; the whitened test q ≤ r² is what decides.
   const double r2 = r * r;
-  const double search_inflation = 1.0 + 1e-12;
   const double* dens = density ? density->data() : nullptr;
   const int threads = resolve_threads(options.threads);
 
@@ -154,19 +123,15 @@ AssemblyResult assemble_transitions(const NeighbourIndex& index, const StateSet&
   // Returns false when Σ_n is not positive definite or μ_n is not finite.
   auto candidates_of = [&](std::int64_t row, std::vector<Neighbour>& nb, auto&& emit) {
     double l[kMaxStateDim * kMaxStateDim];
-    double v[kMaxStateDim];
     const double* mu = means.row(row).data();
     const double* cov = covariances.row(row).data();
     bool usable = true;
     for (int i = 0; i < d; ++i) usable = usable && std::isfinite(mu[i]);
     std::copy(cov, cov + d * d, l);
     if (!usable || !cholesky_lower(l, d)) return false;
-    const double radius = r * std::sqrt(max_eigenvalue_symmetric(cov, d)) * search_inflation;
-    index.radius_search(mu, radius, nb, NeighbourIndex::Order::by_index);
+    index.radius_search(mu, search_radius(cov, d, r), nb, NeighbourIndex::Order::by_index);
     for (const Neighbour& cand : nb) {
-      const double* xm = x.row(cand.index).data();
-      for (int i = 0; i < d; ++i) v[i] = xm[i] - mu[i];
-      const double q = whitened_norm2(l, d, v);
+      const double q = mahalanobis2(l, d, x.row(cand.index).data(), mu);
       if (q <= r2) emit(cand.index, q);
     }
     return true;
@@ -259,24 +224,12 @@ AssemblyResult assemble_transitions(const NeighbourIndex& index, const StateSet&
         }
         continue;
       }
-      // Weights exp(−(q − q_min)/2) / Ψ(x_m); drop exact zeros (only when r is huge), sum in
-      // column order, normalize.
-      std::size_t k_out = start;
-      double sum = 0;
-      for (std::size_t k = start; k < w->cols.size(); ++k) {
-        double weight = std::exp(-0.5 * (w->vals[k] - qmin));
-        if (dens) weight /= dens[w->cols[k]];
-        if (weight == 0) continue;
-        w->cols[k_out] = w->cols[k];
-        w->vals[k_out] = weight;
-        sum += weight;
-        ++k_out;
-      }
-      DWPLAN_DEMAND(sum > 0 && std::isfinite(sum), "row " << row << " weight sum " << sum);
-      w->cols.resize(k_out);
-      w->vals.resize(k_out);
-      for (std::size_t k = start; k < k_out; ++k) w->vals[k] /= sum;
-      w->row_nnz[static_cast<std::size_t>(row - begin)] = static_cast<std::int32_t>(k_out - start);
+      const GaussianRow g =
+          normalize_gaussian_row(w->cols.data(), w->vals.data(), start, w->cols.size(), qmin, dens);
+      DWPLAN_DEMAND(g.sum > 0 && std::isfinite(g.sum), "row " << row << " weight sum " << g.sum);
+      w->cols.resize(g.end);
+      w->vals.resize(g.end);
+      w->row_nnz[static_cast<std::size_t>(row - begin)] = static_cast<std::int32_t>(g.end - start);
     }
     return w;
   };

@@ -14,10 +14,13 @@
 #include "dwplan/kernels/kernel_density.hpp"
 #include "dwplan/kernels/neighbour_index.hpp"
 #include "dwplan/kernels/parallel.hpp"
+#include "dwplan/kernels/reverse_cuthill_mckee.hpp"
 #include "dwplan/kernels/singular_value_count.hpp"
+#include "dwplan/kernels/sparse_products.hpp"
 #include "dwplan/kernels/sparse_qr.hpp"
 #include "dwplan/kernels/state_matrix.hpp"
 #include "dwplan/kernels/transition_assembly.hpp"
+#include "dwplan/kernels/truncated_gaussian.hpp"
 
 // world
 #include "dwplan/world/fractal_world.hpp"
@@ -42,7 +45,12 @@
 #include "dwplan/planning/task.hpp"
 
 // local
+#include "dwplan/local/augmented_wavelets.hpp"
+#include "dwplan/local/local_plan_options.hpp"
 #include "dwplan/local/local_planner.hpp"
+#include "dwplan/local/occupancy.hpp"
+#include "dwplan/local/stationary_refinement.hpp"
+#include "dwplan/local/weighted_value_error.hpp"
 
 // control
 #include "dwplan/control/closed_loop.hpp"

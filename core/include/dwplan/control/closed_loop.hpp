@@ -35,10 +35,12 @@
 // the chain's removed transitions give for free near walls.
 #include <Eigen/Core>
 
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <ostream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dwplan/control/passive_transition.hpp"
@@ -140,6 +142,31 @@ struct ClosedLoopStats {
 };
 /// Statistics of a set of runs, summed in run order.
 ClosedLoopStats closed_loop_stats(const std::vector<ClosedLoopRun>& runs);
+
+/// (mean, sample standard deviation) of value(r) over the runs r with success(r), summed in run
+/// order: the aggregate of closed_loop_stats and of the quadrotor's loop statistics. value is a
+/// callable or a data member (e.g. &ClosedLoopRun::time). The mean is 0 without a successful run;
+/// the deviation (divisor: successes − 1) is 0 with fewer than two.
+template <class Run, class Success, class Value>
+std::pair<double, double> success_mean_std(const std::vector<Run>& runs, const Success& success,
+                                           const Value& value) {
+  int count = 0;
+  double sum = 0;
+  for (const Run& r : runs) {
+    if (!success(r)) continue;
+    ++count;
+    sum += std::invoke(value, r);
+  }
+  const double mean = count > 0 ? sum / count : 0.0;
+  if (count < 2) return {mean, 0.0};
+  double squares = 0;
+  for (const Run& r : runs) {
+    if (!success(r)) continue;
+    const double deviation = std::invoke(value, r) - mean;
+    squares += deviation * deviation;
+  }
+  return {mean, std::sqrt(squares / (count - 1))};
+}
 
 struct ClosedLoopResult {
   std::vector<ClosedLoopRun> runs;  ///< in run-index order

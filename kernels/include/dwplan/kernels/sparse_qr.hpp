@@ -34,6 +34,10 @@
 #include <string>
 #include <vector>
 
+// The QR's companions (products and checks, the RCM order), declared here before the split.
+#include "dwplan/kernels/reverse_cuthill_mckee.hpp"
+#include "dwplan/kernels/sparse_products.hpp"
+
 namespace dwplan::kernels {
 
 enum class QrEngineKind { kGramSchmidt, kSpqr };
@@ -75,30 +79,7 @@ SparseQrResult blocked_sparse_qr(const Eigen::SparseMatrix<double>& A,
 /// i.e. QR(I − QQᵀ) of Algorithm 1 line 4: pivoted Gram–Schmidt (twice) over the columns e_k of
 /// the identity against Q, largest remaining norm first (ties: lowest k), until m − r vectors
 /// are accepted. Entries below 1e-14 are dropped. Sequential (parallelism is across levels).
+/// Dense kernels when Q is at least 10 % full (see orthonormality_error in sparse_products.hpp).
 Eigen::SparseMatrix<double> orthogonal_complement(const Eigen::SparseMatrix<double>& Q);
-
-/// ‖QᵀQ − I‖_max for a sparse Q (threads: 0 = all cores). Deterministic. This, span_error and
-/// orthogonal_complement switch to dense kernels when Q is at least 10 % full (and a dense copy
-/// fits in 512 MiB): same definitions, far faster on the filled-in fine levels.
-double orthonormality_error(const Eigen::SparseMatrix<double>& Q, int threads = 0);
-/// ‖AᵀB‖_max.
-double max_abs_cross(const Eigen::SparseMatrix<double>& A, const Eigen::SparseMatrix<double>& B,
-                     int threads = 0);
-/// ‖A − QQᵀA‖_F / ‖A‖_F (0 when A = 0). Q orthonormal. Deterministic.
-double span_error(const Eigen::SparseMatrix<double>& A, const Eigen::SparseMatrix<double>& Q,
-                  int threads = 0);
-
-/// C = A·B computed by column chunks in parallel, entries with |c| ≤ prune_below dropped.
-/// When A and B are both at least 25 % full (the fine tree levels' basis changes), each chunk
-/// is a dense GEMM (same numbers, another summation order: equal to Eigen's serial sparse
-/// product to rounding); otherwise Eigen's sparse product, bit-identical to the serial one.
-/// Either way the result is bit-identical for any thread count.
-Eigen::SparseMatrix<double> parallel_product(const Eigen::SparseMatrix<double>& A,
-                                             const Eigen::SparseMatrix<double>& B, int threads,
-                                             double prune_below = 0);
-
-/// Reverse Cuthill–McKee order of the symmetrized pattern of A (n × n): position of each index
-/// (BFS from a pseudo-peripheral node per connected component, neighbours by degree then index).
-std::vector<std::int64_t> reverse_cuthill_mckee_positions(const Eigen::SparseMatrix<double>& A);
 
 }  // namespace dwplan::kernels

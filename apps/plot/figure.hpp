@@ -1,12 +1,8 @@
 #pragma once
-// A small plotting layer over Cairo for dwplan's figures (paper Figs. 2–5).
-//
-// A Figure is a description (retained mode): a title and a grid of Panels, each with axes, a
-// colour scale and layers drawn in the order they were added (filled rectangles and polygons,
-// scatters of states coloured by a value, fixed-colour points, polylines, line-chart series).
-// save_figure() renders it to PNG (Cairo image surface), SVG or PDF (Cairo vector surfaces),
-// chosen by the file extension, and writes the file atomically (dwplan/io/atomic_output.hpp): a
-// failed render or write throws and leaves no file under the final name.
+// What a figure is (retained mode): a title and a grid of Panels, each with axes, a colour
+// scale and layers drawn in the order they were added (filled rectangles and polygons, scatters
+// of states coloured by a value, fixed-colour points, polylines, line-chart series). Nothing
+// here draws; figure_output.hpp renders and writes a Figure.
 //
 // Coordinates of layers are data coordinates; sizes noted "px" are device units (pixels in PNG,
 // points in SVG/PDF). The figure's width and height are device units too.
@@ -17,38 +13,9 @@
 #include <utility>
 #include <vector>
 
-#include "dwplan/io/atomic_output.hpp"
+#include "plot/color.hpp"
 
 namespace dwplan::plot {
-
-/// An sRGB colour with alpha, each channel in [0, 1].
-struct Color {
-  double r = 0, g = 0, b = 0, a = 1;
-};
-
-/// The i-th colour (i ≥ 0, cycling) of a qualitative palette for series and labels
-/// (Okabe–Ito, distinguishable with the common colour-vision deficiencies).
-Color palette(int i);
-
-/// The viridis colour map (van der Walt & Smith, CC0; matplotlib's default): 17 entries of its
-/// 256-entry table (indices 0, 16, …, 240, 255) interpolated linearly in sRGB. t is clamped to
-/// [0, 1]; NaN gives mid grey. viridis(0) = (0.267, 0.005, 0.329) (dark purple), viridis(1) =
-/// (0.993, 0.906, 0.144) (yellow); relative luminance strictly increases with t.
-Color viridis(double t);
-
-/// The colour map's table: (position in [0, 1], colour) pairs, ascending, first 0 and last 1.
-const std::vector<std::pair<double, Color>>& viridis_stops();
-
-/// WCAG 2 relative luminance Y of an sRGB colour (alpha ignored): 0 for black, 1 for white.
-double relative_luminance(const Color& c);
-
-enum class ImageFormat { png, svg, pdf };
-/// "png", "svg", "pdf" (lower case) → format; InputError naming the value otherwise.
-ImageFormat parse_image_format(const std::string& name);
-/// The format of a file name by its extension (.png, .svg, .pdf, case-insensitive); InputError
-/// naming the file otherwise.
-ImageFormat image_format_of(const std::string& file_name);
-const char* extension(ImageFormat format);  ///< "png", "svg" or "pdf"
 
 /// An axis-aligned rectangle in data coordinates (corners in any order).
 struct Rect {
@@ -136,18 +103,5 @@ struct Figure {
   std::vector<Panel> panels;
   Panel& add_panel() { return panels.emplace_back(); }
 };
-
-/// Renders `figure` to `directory/name` (format from the extension) atomically. Throws
-/// InputError for an invalid figure (no panel, a size out of range, mismatched layer sizes,
-/// non-finite coordinates) or an unknown extension, and InputError/std::runtime_error when
-/// Cairo or the file system fails; the final name then does not exist (or keeps its old
-/// content) and no temporary is left.
-void save_figure(const Figure& figure, const OutputDirectory& directory, const std::string& name);
-/// The same for a path "DIR/NAME.ext" (DIR is created if missing; "NAME.ext" alone = ".").
-void save_figure(const Figure& figure, const std::string& path);
-
-/// Renders to an in-memory ARGB32 image (the PNG path without the file), row-major, 4 bytes per
-/// pixel in Cairo's native order; for tests and previews.
-std::vector<unsigned char> render_pixels(const Figure& figure, int& stride);
 
 }  // namespace dwplan::plot
