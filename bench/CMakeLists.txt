@@ -20,6 +20,8 @@ dwplan_add_benchmark(fractal_plan_table SOURCES fractal_plan_table.cpp
   LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world)
 
 dwplan_add_benchmark(tree_benchmark SOURCES tree_benchmark.cpp LIBS dwplan_tree)
+dwplan_add_benchmark(localized_tree_benchmark SOURCES localized_tree_benchmark.cpp
+  LIBS dwplan_tree dwplan_world)
 
 # Kronecker mat-vecs (40,000 / 10^6 states), the 40,000-state quadrotor task at levels 0/2/4 vs
 # full resolution, and the 8·10^6-state three-factor solve (issue 6).

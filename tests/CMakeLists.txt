@@ -48,6 +48,14 @@ if(DWPLAN_SANITIZE)
   target_compile_definitions(localization_tests PRIVATE DWPLAN_SANITIZED_BUILD)
 endif()
 
+# The localized (interpolative) diffusion wavelet tree (issue 13).
+dwplan_add_test(localized_tree_tests
+  SOURCES localized_tree_test.cpp
+  LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world)
+if(DWPLAN_SANITIZE)
+  target_compile_definitions(localized_tree_tests PRIVATE DWPLAN_SANITIZED_BUILD)
+endif()
+
 dwplan_add_test(local_tests
   SOURCES local_planner_test.cpp
   LIBS dwplan_local)

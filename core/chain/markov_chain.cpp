@@ -252,4 +252,21 @@ ConsistencyReport consistency_report(const MarkovChain& chain, const Dynamics& d
   return summarize(local_consistency(chain, dynamics, world, options));
 }
 
+void validate_transition_matrix(const TransitionMatrix& P) {
+  DWPLAN_REQUIRE(P.rows() == P.cols() && P.rows() > 0, "transition matrix P is "
+                                                           << P.rows() << " x " << P.cols()
+                                                           << ", expected square and non-empty");
+  for (Eigen::Index i = 0; i < P.outerSize(); ++i) {
+    double sum = 0;
+    for (TransitionMatrix::InnerIterator it(P, i); it; ++it) {
+      DWPLAN_REQUIRE(std::isfinite(it.value()) && it.value() >= 0,
+                     "transition matrix P(" << i << ", " << it.index() << ") = " << it.value()
+                                            << " must be finite and >= 0");
+      sum += it.value();
+    }
+    DWPLAN_REQUIRE(std::abs(sum - 1.0) <= 1e-8,
+                   "transition matrix row " << i << " sums to " << sum << ", expected 1 (±1e-8)");
+  }
+}
+
 }  // namespace dwplan

@@ -21,23 +21,6 @@ double seconds_since(Clock::time_point t0) {
 /// Entries of unpacked bases below this (relative to unit-norm columns) are round-off.
 constexpr double kUnpackedDrop = 1e-15;
 
-void validate_chain(const TransitionMatrix& P) {
-  DWPLAN_REQUIRE(P.rows() == P.cols() && P.rows() > 0, "transition matrix P is "
-                                                           << P.rows() << " x " << P.cols()
-                                                           << ", expected square and non-empty");
-  for (Eigen::Index i = 0; i < P.outerSize(); ++i) {
-    double sum = 0;
-    for (TransitionMatrix::InnerIterator it(P, i); it; ++it) {
-      DWPLAN_REQUIRE(std::isfinite(it.value()) && it.value() >= 0,
-                     "transition matrix P(" << i << ", " << it.index() << ") = " << it.value()
-                                            << " must be finite and >= 0");
-      sum += it.value();
-    }
-    DWPLAN_REQUIRE(std::abs(sum - 1.0) <= 1e-8,
-                   "transition matrix row " << i << " sums to " << sum << ", expected 1 (±1e-8)");
-  }
-}
-
 double max_abs(const SparseMatrixD& A) {
   double m = 0;
   for (Eigen::Index k = 0; k < A.nonZeros(); ++k) m = std::max(m, std::abs(A.valuePtr()[k]));
@@ -108,7 +91,7 @@ DiffusionWaveletTree DiffusionWaveletTree::build(const TransitionMatrix& P,
                                                  const TreeOptions& options,
                                                  const Eigen::MatrixXd* coordinates) {
   options.validate();
-  validate_chain(P);
+  validate_transition_matrix(P);
   const auto t_build = Clock::now();
   const std::int64_t N = P.rows();
   const int threads = kernels::resolve_threads(options.threads);

@@ -34,6 +34,7 @@
 // tree
 #include "dwplan/tree/diffusion_wavelet_tree.hpp"
 #include "dwplan/tree/localization.hpp"
+#include "dwplan/tree/localized_tree.hpp"
 #include "dwplan/tree/tree_io.hpp"
 
 // planning

@@ -24,6 +24,10 @@ namespace dwplan {
 /// Compressed, column indices ascending in every row, each row sums to 1 within 1e-12.
 using TransitionMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
 
+/// Throws InputError unless P is square, non-empty, finite, ≥ 0 and every row sums to 1 within
+/// 1e-8 (the message names the first offending entry or row). The trees' input check.
+void validate_transition_matrix(const TransitionMatrix& P);
+
 struct ChainOptions {
   double h = 0.01;                  ///< time step (> 0)
   double mahalanobis_radius = 3.0;  ///< truncation radius r of the Gaussian, in std (> 0)
