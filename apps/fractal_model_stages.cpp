@@ -41,6 +41,12 @@ void build_tree(FractalRun& run) {
   o.threads = run.common.threads;
   if (!run.tree_files.load.empty()) {
     const std::string& path = run.tree_files.load;
+    // `dwplan fractal` plans on the orthonormal tree (the localized one: the next issue's).
+    DWPLAN_REQUIRE(tree_file_basis(path) == TreeBasis::orthonormal,
+                   "--tree " << path
+                             << " holds a localized tree; the global planner needs the "
+                                "orthonormal tree for now (build it with `dwplan tree --basis "
+                                "orthonormal`)");
     run.tree = load_tree_for(path, run.chain.P);  // InputError: missing, corrupt, other chain
     const TreeOptions& t = run.tree.options();
     DWPLAN_REQUIRE(t.precision == o.precision && t.engine == o.engine,

@@ -90,6 +90,13 @@ Task make_task(const PlanCommandOptions& o, const ChainSource& source) {
 }
 
 void run_plan(PlanCommandOptions o) {
+  // Checked before any work: planning on the localized tree is the next issue's (issue 13).
+  if (!o.tree_file.empty())
+    DWPLAN_REQUIRE(tree_file_basis(o.tree_file) == TreeBasis::orthonormal,
+                   "--tree " << o.tree_file
+                             << " holds a localized tree; the global planner needs the "
+                                "orthonormal tree for now (build it with `dwplan tree --basis "
+                                "orthonormal`)");
   const ChainSource source = load_chain_source(o.source, o.common.threads);
   const TransitionMatrix& P = source.chain.P;
 
@@ -200,7 +207,8 @@ void add_plan_command(CLI::App& app) {
       "plan", "Solve a task by multiscale global planning (phase iii, Algorithm 2)");
   add_common_options(*command, options->common);
   add_chain_source_options(*command, options->source, /*allow_saved=*/true);
-  command->add_option("--tree", options->tree_file, "A saved tree (dwplan tree) of this chain");
+  command->add_option("--tree", options->tree_file,
+                      "A saved orthonormal tree (dwplan tree --basis orthonormal) of this chain");
   command->add_option("--task", options->task_file,
                       "Task JSON: cost regions or one q per state (default: the fractal goal)");
   command->add_option("--eps", options->tree.precision, "Tree QR precision epsilon")

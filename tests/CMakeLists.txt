@@ -32,6 +32,11 @@ dwplan_add_test(tree_tests
   SOURCES tree_test.cpp
   LIBS dwplan_tree)
 
+# The tree file with the localized tree (version 3, issue 13).
+dwplan_add_test(tree_file_tests
+  SOURCES tree_file_test.cpp
+  LIBS dwplan_tree dwplan_chain dwplan_world)
+
 # Accuracy regression checks against datasets/regression/*.json (issue 4).
 dwplan_add_test(regression_tests
   SOURCES regression_test.cpp

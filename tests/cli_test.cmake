@@ -63,14 +63,68 @@ expect_contains("${err}" "-1" "negative h")
 file(WRITE ${WORK}/points.csv "0.5,0.5\n0.6,zero\n")
 run_dwplan(2 out err chain --world fractal --depth 1 --points ${WORK}/points.csv --out ${WORK}/bad3)
 expect_contains("${err}" "points.csv:2" "bad points file")
-# Tree and plan from the saved chain (the fractal world is regenerated for its goal).
-run_dwplan(0 out err tree --chain ${WORK}/small --depth 1 --samples-per-room 60 --out ${WORK}/tree)
+# The localized tree (the default basis) of the saved chain: every level's span precision within
+# 2 eps (eps = 1e-3, the localized default).
+run_dwplan(0 out err tree --chain ${WORK}/small --depth 1 --samples-per-room 60
+           --out ${WORK}/tree_localized)
+expect_files(${WORK}/tree_localized tree.dwt summary.json)
+file(READ ${WORK}/tree_localized/summary.json localized_summary)
+string(JSON localized_basis GET "${localized_summary}" basis)
+string(JSON localized_eps GET "${localized_summary}" precision)
+string(JSON localized_levels LENGTH "${localized_summary}" levels)
+string(JSON localized_room_level GET "${localized_summary}" room_level)
+if(NOT localized_basis STREQUAL "localized" OR NOT localized_eps EQUAL 0.001
+   OR localized_levels LESS 3 OR localized_room_level LESS 1)
+  message(FATAL_ERROR "tree (localized): basis ${localized_basis}, eps ${localized_eps}, "
+                      "${localized_levels} levels, room level ${localized_room_level}")
+endif()
+math(EXPR last "${localized_levels} - 1")
+foreach(j RANGE ${last})
+  string(JSON sp GET "${localized_summary}" levels ${j} span_precision)
+  string(JSON support GET "${localized_summary}" levels ${j} support_median)
+  string(JSON in_span GET "${localized_summary}" levels ${j} rooms in_span)
+  if(sp GREATER 2e-3 OR support LESS 1 OR in_span LESS 0)
+    message(FATAL_ERROR "tree (localized) level ${j}: span precision ${sp} > 2 eps, support "
+                        "${support}, rooms in-span ${in_span}")
+  endif()
+endforeach()
+expect_contains("${out}" "localized basis" "dwplan tree (localized) table")
+expect_contains("${out}" "span prec" "dwplan tree (localized) table")
+# An orthonormal-only option with the localized basis is refused by name.
+run_dwplan(2 out err tree --chain ${WORK}/small --engine spqr --out ${WORK}/bad_tree)
+expect_contains("${err}" "--engine applies to --basis orthonormal only" "tree --engine, localized")
+if(EXISTS ${WORK}/bad_tree)
+  message(FATAL_ERROR "a refused tree run created its output directory")
+endif()
+# The global planner needs the orthonormal tree for now: a localized tree file is refused by
+# name (exit 2, nothing written), by `plan` and by `fractal --tree`.
+run_dwplan(2 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60
+           --tree ${WORK}/tree_localized/tree.dwt --out ${WORK}/plan_localized)
+expect_contains("${err}" "holds a localized tree" "plan with a localized tree")
+expect_contains("${err}" "dwplan tree --basis orthonormal" "plan with a localized tree")
+if(EXISTS ${WORK}/plan_localized)
+  message(FATAL_ERROR "plan with a localized tree created its output directory")
+endif()
+run_dwplan(2 out err fractal --depth 1 --runs 2 --quiet --tree ${WORK}/tree_localized/tree.dwt
+           --out ${WORK}/fractal_localized)
+expect_contains("${err}" "holds a localized tree" "fractal --tree with a localized tree")
+expect_contains("${err}" "dwplan tree --basis orthonormal" "fractal --tree with a localized tree")
+if(EXISTS ${WORK}/fractal_localized/summary.json)
+  message(FATAL_ERROR "fractal --tree with a localized tree left summary.json")
+endif()
+# Orthonormal tree and plan from the saved chain (the fractal world is regenerated for its goal).
+run_dwplan(0 out err tree --chain ${WORK}/small --depth 1 --samples-per-room 60 --basis orthonormal
+           --out ${WORK}/tree)
 file(READ ${WORK}/tree/summary.json tree_summary)
 string(JSON tree_levels LENGTH "${tree_summary}" levels)
 if(tree_levels LESS 2)
   message(FATAL_ERROR "tree summary has ${tree_levels} levels")
 endif()
 string(JSON room_in_span GET "${tree_summary}" levels 0 rooms in_span)
+string(JSON tree_basis GET "${tree_summary}" basis)
+if(NOT tree_basis STREQUAL "orthonormal")
+  message(FATAL_ERROR "tree --basis orthonormal: summary basis ${tree_basis}")
+endif()
 run_dwplan(0 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60
            --tree ${WORK}/tree/tree.dwt --out ${WORK}/plan)
 expect_files(${WORK}/plan z.csv v.csv q.csv v_hat_0.csv summary.json)

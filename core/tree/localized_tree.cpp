@@ -13,6 +13,7 @@
 
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/parallel.hpp"
+#include "dwplan/tree/tree_io.hpp"
 #include "localized_tree_skeleton.hpp"
 
 namespace dwplan {
@@ -179,6 +180,7 @@ LocalizedTree LocalizedTree::build(const TransitionMatrix& P, const LocalizedTre
   const auto t_build = Clock::now();
   LocalizedTree tree;
   tree.options_ = options;
+  tree.fingerprint_ = ::dwplan::chain_fingerprint(P);
   const double drop = options.operator_drop < 0 ? 1e-2 * options.precision : options.operator_drop;
   tree.summary_.threads = kernels::resolve_threads(options.threads);
   tree.summary_.precision = options.precision;

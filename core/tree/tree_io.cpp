@@ -1,130 +1,155 @@
-// Binary save/load of the diffusion wavelet tree; see dwplan/tree/tree_io.hpp.
+// Binary save/load of the diffusion wavelet trees (dwplan/tree/tree_io.hpp): the file framing
+// shared by both kinds (tree_file_codec.hpp), the chain fingerprint, and the orthonormal tree's
+// payload. The localized tree's payload: localized_tree_io.cpp.
 #include "dwplan/tree/tree_io.hpp"
 
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iterator>
-#include <sstream>
-#include <type_traits>
 
 #include "dwplan/error.hpp"
+#include "tree_file_codec.hpp"
 
 namespace dwplan {
+namespace detail {
 namespace {
 
 constexpr char kMagic[8] = {'D', 'W', 'P', 'T', 'R', 'E', 'E', '\0'};
 constexpr std::size_t kHeaderSize = 8 + 4 + 8 + 8 + 8;
 
-std::uint64_t fnv1a(const void* data, std::size_t size, std::uint64_t h = 1469598103934665603ull) {
-  const auto* p = static_cast<const unsigned char*>(data);
-  for (std::size_t i = 0; i < size; ++i) {
-    h ^= p[i];
-    h *= 1099511628211ull;
-  }
-  return h;
+/// The `dwplan tree` option that builds a tree of this kind (named by the wrong-kind errors).
+std::string build_option(TreeBasis basis) {
+  return std::string("`dwplan tree --basis ") + to_string(basis) + "`";
 }
 
-class Writer {
- public:
-  template <class T>
-  void put(const T& v) {
-    static_assert(std::is_trivially_copyable_v<T>);
-    buf_.append(reinterpret_cast<const char*>(&v), sizeof(T));
-  }
-  template <class T>
-  void put_array(const T* p, std::size_t n) {
-    put<std::uint64_t>(n);
-    buf_.append(reinterpret_cast<const char*>(p), n * sizeof(T));
-  }
-  void put_string(const std::string& s) { put_array(s.data(), s.size()); }
-  void put_matrix(const SparseMatrixD& A) {
-    SparseMatrixD M = A;
-    M.makeCompressed();
-    put<std::int64_t>(M.rows());
-    put<std::int64_t>(M.cols());
-    put_array(M.outerIndexPtr(), static_cast<std::size_t>(M.cols()) + 1);
-    put_array(M.innerIndexPtr(), static_cast<std::size_t>(M.nonZeros()));
-    put_array(M.valuePtr(), static_cast<std::size_t>(M.nonZeros()));
-  }
-  const std::string& data() const { return buf_; }
+/// Magic and version of the header at `bytes` (at least 12 bytes).
+void check_magic_and_version(const std::string& path, const char* bytes) {
+  DWPLAN_REQUIRE(std::memcmp(bytes, kMagic, sizeof(kMagic)) == 0,
+                 "tree file " << path << ": not a dwplan tree file (bad magic)");
+  std::uint32_t version;
+  std::memcpy(&version, bytes + 8, 4);
+  DWPLAN_REQUIRE(version == kTreeFileVersion,
+                 "tree file " << path << ": version " << version << " is not supported (expected "
+                              << kTreeFileVersion << "; rebuild the tree with this dwplan)");
+}
 
- private:
-  std::string buf_;
-};
+TreeBasis basis_from_code(const std::string& path, std::uint8_t code) {
+  DWPLAN_REQUIRE(code == static_cast<std::uint8_t>(TreeBasis::orthonormal) ||
+                     code == static_cast<std::uint8_t>(TreeBasis::localized),
+                 "tree file " << path << ": unknown basis kind code " << static_cast<int>(code));
+  return static_cast<TreeBasis>(code);
+}
 
-class Reader {
- public:
-  Reader(const std::string& path, const char* data, std::size_t size)
-      : path_(path), p_(data), end_(data + size) {}
-  template <class T>
-  T get() {
-    T v;
-    need(sizeof(T));
-    std::memcpy(&v, p_, sizeof(T));
-    p_ += sizeof(T);
-    return v;
-  }
-  template <class T>
-  std::vector<T> get_array(std::size_t expected = SIZE_MAX) {
-    const auto n = get<std::uint64_t>();
-    DWPLAN_REQUIRE(
-        expected == SIZE_MAX || n == expected,
-        "tree file " << path_ << ": malformed array of " << n << " entries, expected " << expected);
-    DWPLAN_REQUIRE(n <= static_cast<std::uint64_t>(end_ - p_) / sizeof(T),
-                   "tree file " << path_ << ": malformed array length " << n);
-    std::vector<T> v(n);
-    need(n * sizeof(T));
-    if (n > 0) std::memcpy(v.data(), p_, n * sizeof(T));
-    p_ += n * sizeof(T);
-    return v;
-  }
-  std::string get_string() {
-    const std::vector<char> c = get_array<char>();
-    return std::string(c.begin(), c.end());
-  }
-  SparseMatrixD get_matrix() {
-    const auto rows = get<std::int64_t>();
-    const auto cols = get<std::int64_t>();
-    DWPLAN_REQUIRE(rows >= 0 && cols >= 0 && rows < (1ll << 31) && cols < (1ll << 31),
-                   "tree file " << path_ << ": malformed matrix size " << rows << " x " << cols);
-    const auto outer = get_array<int>(static_cast<std::size_t>(cols) + 1);
-    const auto inner = get_array<int>();
-    const auto values = get_array<double>(inner.size());
-    DWPLAN_REQUIRE(outer.front() == 0 && outer.back() == static_cast<int>(inner.size()),
+}  // namespace
+
+void TreeFileWriter::put_matrix(const SparseMatrixD& A) {
+  SparseMatrixD M = A;
+  M.makeCompressed();
+  put<std::int64_t>(M.rows());
+  put<std::int64_t>(M.cols());
+  put_array(M.outerIndexPtr(), static_cast<std::size_t>(M.cols()) + 1);
+  put_array(M.innerIndexPtr(), static_cast<std::size_t>(M.nonZeros()));
+  put_array(M.valuePtr(), static_cast<std::size_t>(M.nonZeros()));
+}
+
+SparseMatrixD TreeFileReader::get_matrix() {
+  const auto rows = get<std::int64_t>();
+  const auto cols = get<std::int64_t>();
+  DWPLAN_REQUIRE(rows >= 0 && cols >= 0 && rows < (1ll << 31) && cols < (1ll << 31),
+                 "tree file " << path_ << ": malformed matrix size " << rows << " x " << cols);
+  const auto outer = get_array<int>(static_cast<std::size_t>(cols) + 1);
+  const auto inner = get_array<int>();
+  const auto values = get_array<double>(inner.size());
+  DWPLAN_REQUIRE(outer.front() == 0 && outer.back() == static_cast<int>(inner.size()),
+                 "tree file " << path_ << ": malformed matrix column pointers");
+  for (std::int64_t c = 0; c < cols; ++c)
+    DWPLAN_REQUIRE(outer[c] <= outer[c + 1],
                    "tree file " << path_ << ": malformed matrix column pointers");
-    for (std::int64_t c = 0; c < cols; ++c)
-      DWPLAN_REQUIRE(outer[c] <= outer[c + 1],
-                     "tree file " << path_ << ": malformed matrix column pointers");
-    for (int i : inner)
-      DWPLAN_REQUIRE(i >= 0 && i < rows, "tree file " << path_ << ": row index " << i
-                                                      << " out of range [0, " << rows << ")");
-    SparseMatrixD M(rows, cols);
-    M.reserve(static_cast<Eigen::Index>(inner.size()));
-    for (std::int64_t c = 0; c < cols; ++c) {
-      M.startVec(c);
-      for (int t = outer[c]; t < outer[c + 1]; ++t) {
-        DWPLAN_REQUIRE(t == outer[c] || inner[t] > inner[t - 1],
-                       "tree file " << path_ << ": unsorted row indices in column " << c);
-        M.insertBack(inner[t], c) = values[t];
-      }
+  for (int i : inner)
+    DWPLAN_REQUIRE(i >= 0 && i < rows, "tree file " << path_ << ": row index " << i
+                                                    << " out of range [0, " << rows << ")");
+  SparseMatrixD M(rows, cols);
+  M.reserve(static_cast<Eigen::Index>(inner.size()));
+  for (std::int64_t c = 0; c < cols; ++c) {
+    M.startVec(c);
+    for (int t = outer[c]; t < outer[c + 1]; ++t) {
+      DWPLAN_REQUIRE(t == outer[c] || inner[t] > inner[t - 1],
+                     "tree file " << path_ << ": unsorted row indices in column " << c);
+      M.insertBack(inner[t], c) = values[t];
     }
-    M.finalize();
-    return M;
   }
-  bool at_end() const { return p_ == end_; }
+  M.finalize();
+  return M;
+}
 
- private:
-  void need(std::size_t n) const {
-    DWPLAN_REQUIRE(static_cast<std::size_t>(end_ - p_) >= n,
-                   "tree file " << path_ << ": malformed payload (ends early)");
+void write_tree_file(const std::string& path, const std::string& payload,
+                     std::uint64_t fingerprint) {
+  const std::uint64_t size = payload.size();
+  const std::uint64_t checksum = fnv1a(payload.data(), payload.size());
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    DWPLAN_REQUIRE(out.good(), "tree file " << path << ": cannot open " << tmp << " for writing");
+    out.write(kMagic, sizeof(kMagic));
+    out.write(reinterpret_cast<const char*>(&kTreeFileVersion), sizeof(kTreeFileVersion));
+    out.write(reinterpret_cast<const char*>(&size), sizeof(size));
+    out.write(reinterpret_cast<const char*>(&fingerprint), sizeof(fingerprint));
+    out.write(reinterpret_cast<const char*>(&checksum), sizeof(checksum));
+    out.write(payload.data(), static_cast<std::streamsize>(payload.size()));
+    out.flush();
+    DWPLAN_REQUIRE(out.good(), "tree file " << path << ": write to " << tmp << " failed");
   }
-  std::string path_;
-  const char* p_;
-  const char* end_;
-};
+  DWPLAN_REQUIRE(std::rename(tmp.c_str(), path.c_str()) == 0,
+                 "tree file " << path << ": cannot rename " << tmp << " into place");
+}
 
-void put_level(Writer& w, const TreeLevelSummary& s) {
+TreeFileContents read_tree_file(const std::string& path, TreeBasis expected,
+                                std::uint64_t expected_fingerprint) {
+  TreeFileContents file;
+  {
+    std::ifstream in(path, std::ios::binary);
+    DWPLAN_REQUIRE(in.good(), "tree file " << path << ": cannot open for reading");
+    file.bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  const std::string& bytes = file.bytes;
+  DWPLAN_REQUIRE(bytes.size() >= kHeaderSize, "tree file "
+                                                  << path << ": truncated (" << bytes.size()
+                                                  << " bytes, header needs " << kHeaderSize << ")");
+  check_magic_and_version(path, bytes.data());
+  std::uint64_t size, checksum;
+  std::memcpy(&size, bytes.data() + 12, 8);
+  std::memcpy(&file.fingerprint, bytes.data() + 20, 8);
+  std::memcpy(&checksum, bytes.data() + 28, 8);
+  DWPLAN_REQUIRE(bytes.size() - kHeaderSize >= size,
+                 "tree file " << path << ": truncated (payload has " << bytes.size() - kHeaderSize
+                              << " of " << size << " bytes)");
+  DWPLAN_REQUIRE(bytes.size() - kHeaderSize == size,
+                 "tree file " << path << ": " << bytes.size() - kHeaderSize - size
+                              << " unexpected bytes after the payload");
+  const std::uint64_t actual = fnv1a(bytes.data() + kHeaderSize, size);
+  DWPLAN_REQUIRE(actual == checksum, "tree file " << path << ": corrupted (checksum " << std::hex
+                                                  << actual << " != stored " << checksum << ")");
+  DWPLAN_REQUIRE(size >= 1, "tree file " << path << ": malformed payload (no basis kind)");
+  const TreeBasis held = basis_from_code(path, static_cast<std::uint8_t>(bytes[kHeaderSize]));
+  DWPLAN_REQUIRE(
+      held == expected, "tree file "
+                            << path << " holds " << (held == TreeBasis::orthonormal ? "an " : "a ")
+                            << to_string(held) << " tree, not the " << to_string(expected)
+                            << " tree asked for (build one with " << build_option(expected) << ")");
+  DWPLAN_REQUIRE(expected_fingerprint == 0 || file.fingerprint == expected_fingerprint,
+                 "tree file " << path << ": built for a different chain (fingerprint " << std::hex
+                              << file.fingerprint << ", this chain has " << expected_fingerprint
+                              << ")");
+  file.payload_begin = kHeaderSize + 1;
+  return file;
+}
+
+}  // namespace detail
+
+namespace {
+
+void put_level(detail::TreeFileWriter& w, const TreeLevelSummary& s) {
   w.put<std::int32_t>(s.level);
   w.put<std::uint8_t>(s.identity_basis ? 1 : 0);
   for (std::int64_t v :
@@ -137,7 +162,7 @@ void put_level(Writer& w, const TreeLevelSummary& s) {
     w.put(v);
 }
 
-TreeLevelSummary get_level(Reader& r) {
+TreeLevelSummary get_level(detail::TreeFileReader& r) {
   TreeLevelSummary s;
   s.level = r.get<std::int32_t>();
   s.identity_basis = r.get<std::uint8_t>() != 0;
@@ -158,7 +183,8 @@ TreeLevelSummary get_level(Reader& r) {
 /// Serialization access to the tree's private members.
 struct TreeAccess {
   static std::string payload(const DiffusionWaveletTree& t) {
-    Writer w;
+    detail::TreeFileWriter w;
+    w.put<std::uint8_t>(static_cast<std::uint8_t>(TreeBasis::orthonormal));
     const TreeOptions& o = t.options_;
     w.put(o.precision);
     w.put<std::int32_t>(o.max_levels);
@@ -194,9 +220,8 @@ struct TreeAccess {
     return w.data();
   }
 
-  static DiffusionWaveletTree from_payload(const std::string& path, const std::string& data,
+  static DiffusionWaveletTree from_payload(const std::string& path, detail::TreeFileReader& r,
                                            std::uint64_t fingerprint) {
-    Reader r(path, data.data(), data.size());
     DiffusionWaveletTree t;
     t.fingerprint_ = fingerprint;
     TreeOptions& o = t.options_;
@@ -250,71 +275,52 @@ struct TreeAccess {
   }
 };
 
+const char* to_string(TreeBasis basis) {
+  return basis == TreeBasis::localized ? "localized" : "orthonormal";
+}
+
+TreeBasis parse_tree_basis(const std::string& name) {
+  if (name == "orthonormal") return TreeBasis::orthonormal;
+  DWPLAN_REQUIRE(name == "localized",
+                 "tree basis '" << name << "' is not one of: localized, orthonormal");
+  return TreeBasis::localized;
+}
+
 std::uint64_t chain_fingerprint(const TransitionMatrix& P_in) {
   TransitionMatrix P = P_in;
   P.makeCompressed();
   const std::int64_t dims[2] = {P.rows(), P.cols()};
-  std::uint64_t h = fnv1a(dims, sizeof(dims));
-  h = fnv1a(P.outerIndexPtr(), sizeof(int) * (P.outerSize() + 1), h);
-  h = fnv1a(P.innerIndexPtr(), sizeof(int) * P.nonZeros(), h);
-  h = fnv1a(P.valuePtr(), sizeof(double) * P.nonZeros(), h);
+  std::uint64_t h = detail::fnv1a(dims, sizeof(dims));
+  h = detail::fnv1a(P.outerIndexPtr(), sizeof(int) * (P.outerSize() + 1), h);
+  h = detail::fnv1a(P.innerIndexPtr(), sizeof(int) * P.nonZeros(), h);
+  h = detail::fnv1a(P.valuePtr(), sizeof(double) * P.nonZeros(), h);
   return h == 0 ? 1 : h;  // 0 is reserved for "no expectation"
 }
 
+TreeBasis tree_file_basis(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  DWPLAN_REQUIRE(in.good(), "tree file " << path << ": cannot open for reading");
+  char head[detail::kHeaderSize + 1] = {};
+  in.read(head, sizeof(head));
+  const auto got = static_cast<std::size_t>(in.gcount());
+  DWPLAN_REQUIRE(got >= 12, "tree file " << path << ": truncated (" << got
+                                         << " bytes, header needs " << detail::kHeaderSize << ")");
+  detail::check_magic_and_version(path, head);
+  DWPLAN_REQUIRE(got == sizeof(head), "tree file " << path << ": truncated (" << got
+                                                   << " bytes, header and basis kind need "
+                                                   << sizeof(head) << ")");
+  return detail::basis_from_code(path, static_cast<std::uint8_t>(head[detail::kHeaderSize]));
+}
+
 void save_tree(const DiffusionWaveletTree& tree, const std::string& path) {
-  const std::string payload = TreeAccess::payload(tree);
-  const std::uint64_t size = payload.size();
-  const std::uint64_t fp = tree.chain_fingerprint();
-  const std::uint64_t checksum = fnv1a(payload.data(), payload.size());
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    DWPLAN_REQUIRE(out.good(), "tree file " << path << ": cannot open " << tmp << " for writing");
-    out.write(kMagic, sizeof(kMagic));
-    out.write(reinterpret_cast<const char*>(&kTreeFileVersion), sizeof(kTreeFileVersion));
-    out.write(reinterpret_cast<const char*>(&size), sizeof(size));
-    out.write(reinterpret_cast<const char*>(&fp), sizeof(fp));
-    out.write(reinterpret_cast<const char*>(&checksum), sizeof(checksum));
-    out.write(payload.data(), static_cast<std::streamsize>(payload.size()));
-    out.flush();
-    DWPLAN_REQUIRE(out.good(), "tree file " << path << ": write to " << tmp << " failed");
-  }
-  DWPLAN_REQUIRE(std::rename(tmp.c_str(), path.c_str()) == 0,
-                 "tree file " << path << ": cannot rename " << tmp << " into place");
+  detail::write_tree_file(path, TreeAccess::payload(tree), tree.chain_fingerprint());
 }
 
 DiffusionWaveletTree load_tree(const std::string& path, std::uint64_t expected_fingerprint) {
-  std::ifstream in(path, std::ios::binary);
-  DWPLAN_REQUIRE(in.good(), "tree file " << path << ": cannot open for reading");
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  DWPLAN_REQUIRE(bytes.size() >= kHeaderSize, "tree file "
-                                                  << path << ": truncated (" << bytes.size()
-                                                  << " bytes, header needs " << kHeaderSize << ")");
-  DWPLAN_REQUIRE(std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) == 0,
-                 "tree file " << path << ": not a dwplan tree file (bad magic)");
-  std::uint32_t version;
-  std::uint64_t size, fp, checksum;
-  std::memcpy(&version, bytes.data() + 8, 4);
-  std::memcpy(&size, bytes.data() + 12, 8);
-  std::memcpy(&fp, bytes.data() + 20, 8);
-  std::memcpy(&checksum, bytes.data() + 28, 8);
-  DWPLAN_REQUIRE(version == kTreeFileVersion,
-                 "tree file " << path << ": version " << version << " is not supported (expected "
-                              << kTreeFileVersion << "; rebuild the tree with this dwplan)");
-  DWPLAN_REQUIRE(bytes.size() - kHeaderSize >= size,
-                 "tree file " << path << ": truncated (payload has " << bytes.size() - kHeaderSize
-                              << " of " << size << " bytes)");
-  DWPLAN_REQUIRE(bytes.size() - kHeaderSize == size,
-                 "tree file " << path << ": " << bytes.size() - kHeaderSize - size
-                              << " unexpected bytes after the payload");
-  const std::string payload = bytes.substr(kHeaderSize);
-  const std::uint64_t actual = fnv1a(payload.data(), payload.size());
-  DWPLAN_REQUIRE(actual == checksum, "tree file " << path << ": corrupted (checksum " << std::hex
-                                                  << actual << " != stored " << checksum << ")");
-  DWPLAN_REQUIRE(expected_fingerprint == 0 || fp == expected_fingerprint,
-                 "tree file " << path << ": built for a different chain (fingerprint " << std::hex
-                              << fp << ", this chain has " << expected_fingerprint << ")");
-  return TreeAccess::from_payload(path, payload, fp);
+  const detail::TreeFileContents file =
+      detail::read_tree_file(path, TreeBasis::orthonormal, expected_fingerprint);
+  detail::TreeFileReader reader = file.reader(path);
+  return TreeAccess::from_payload(path, reader, file.fingerprint);
 }
 
 DiffusionWaveletTree load_tree_for(const std::string& path, const TransitionMatrix& P) {

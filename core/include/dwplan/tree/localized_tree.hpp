@@ -19,6 +19,7 @@
 //   tree.wavelet_indices(j)    the columns of Φ_j that level j+1 does not keep (span W_j)
 //   tree.wavelet_functions(j)  unpacked Ψ_j = Φ_j[:, wavelet_indices(j)]
 //   tree.summary()             per-level figures (LocalizedLevelSummary)
+//   tree.chain_fingerprint()   the chain it was built from (save/load: dwplan/tree/tree_io.hpp)
 //
 // Construction of level j+1 from level j (K_j = Φ_j R_j: the functions T^{2^j}φ, unpacked):
 //  1. Skeleton: a blocked interpolative decomposition of K_j's columns. The anchors S_j are split
@@ -156,11 +157,15 @@ class LocalizedTree {
 
   const LocalizedTreeSummary& summary() const { return summary_; }
   const LocalizedTreeOptions& options() const { return options_; }
+  /// Fingerprint of the chain the tree was built from (dwplan/tree/tree_io.hpp: chain_fingerprint).
+  std::uint64_t chain_fingerprint() const { return fingerprint_; }
 
  private:
+  friend struct LocalizedTreeAccess;  // serialization (core/tree/localized_tree_io.cpp)
   void check_level(int j, bool allow_last, const char* what) const;
   LocalizedTreeOptions options_;
   LocalizedTreeSummary summary_;
+  std::uint64_t fingerprint_ = 0;
   std::vector<std::vector<std::int64_t>> anchors_, wavelet_indices_;
   std::vector<SparseMatrixD> basis_change_, interpolation_, operators_, gram_, scaling_;
 };

@@ -1,0 +1,122 @@
+#pragma once
+// Private to core/tree: the byte-level pieces of the tree file (dwplan/tree/tree_io.hpp) shared by
+// the orthonormal payload (tree_io.cpp) and the localized one (localized_tree_io.cpp) — the
+// FNV-1a hash, a little-endian payload writer and a bounds-checked reader, and the framing
+// (header, checksum, basis kind, fingerprint) around a payload.
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "dwplan/error.hpp"
+#include "dwplan/tree/tree_io.hpp"
+
+namespace dwplan::detail {
+
+/// FNV-1a 64-bit, continuing from h.
+inline std::uint64_t fnv1a(const void* data, std::size_t size,
+                           std::uint64_t h = 1469598103934665603ull) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < size; ++i) {
+    h ^= p[i];
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+/// Appends trivially copyable values, arrays (u64 length + elements) and CSC matrices to a byte
+/// buffer: the payload.
+class TreeFileWriter {
+ public:
+  template <class T>
+  void put(const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    buf_.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  }
+  template <class T>
+  void put_array(const T* p, std::size_t n) {
+    put<std::uint64_t>(n);
+    buf_.append(reinterpret_cast<const char*>(p), n * sizeof(T));
+  }
+  template <class T>
+  void put_vector(const std::vector<T>& v) {
+    put_array(v.data(), v.size());
+  }
+  void put_string(const std::string& s) { put_array(s.data(), s.size()); }
+  /// rows, cols (i64), then the compressed column pointers, row indices and values.
+  void put_matrix(const SparseMatrixD& A);
+  const std::string& data() const { return buf_; }
+
+ private:
+  std::string buf_;
+};
+
+/// Reads what TreeFileWriter wrote; every malformed or short field is an InputError naming the
+/// file (the checksum catches corruption first; these checks keep a crafted file from crashing).
+class TreeFileReader {
+ public:
+  TreeFileReader(const std::string& path, const char* data, std::size_t size)
+      : path_(path), p_(data), end_(data + size) {}
+  template <class T>
+  T get() {
+    static_assert(std::is_trivially_copyable_v<T>);
+    T v;
+    need(sizeof(T));
+    std::memcpy(&v, p_, sizeof(T));
+    p_ += sizeof(T);
+    return v;
+  }
+  /// An array; with `expected` ≠ SIZE_MAX its length must be exactly that.
+  template <class T>
+  std::vector<T> get_array(std::size_t expected = SIZE_MAX) {
+    const auto n = get<std::uint64_t>();
+    DWPLAN_REQUIRE(
+        expected == SIZE_MAX || n == expected,
+        "tree file " << path_ << ": malformed array of " << n << " entries, expected " << expected);
+    DWPLAN_REQUIRE(n <= static_cast<std::uint64_t>(end_ - p_) / sizeof(T),
+                   "tree file " << path_ << ": malformed array length " << n);
+    std::vector<T> v(n);
+    if (n > 0) std::memcpy(v.data(), p_, n * sizeof(T));
+    p_ += n * sizeof(T);
+    return v;
+  }
+  std::string get_string() {
+    const std::vector<char> c = get_array<char>();
+    return std::string(c.begin(), c.end());
+  }
+  /// A matrix with validated sizes, column pointers and sorted, in-range row indices.
+  SparseMatrixD get_matrix();
+  bool at_end() const { return p_ == end_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  void need(std::size_t n) const {
+    DWPLAN_REQUIRE(static_cast<std::size_t>(end_ - p_) >= n,
+                   "tree file " << path_ << ": malformed payload (ends early)");
+  }
+  std::string path_;
+  const char* p_;
+  const char* end_;
+};
+
+/// Writes header + payload to `path` atomically (temporary file + rename). The payload's first
+/// byte must be its basis kind (tree_io.hpp's format).
+void write_tree_file(const std::string& path, const std::string& payload,
+                     std::uint64_t fingerprint);
+
+/// A tree file read and checked: magic, version (old ones: "rebuild"), size, checksum, basis
+/// kind = `expected` (else an InputError naming the kind it holds and the `dwplan tree --basis`
+/// option that builds the expected one), then the fingerprint (if expected_fingerprint ≠ 0).
+struct TreeFileContents {
+  std::string bytes;              ///< the whole file
+  std::size_t payload_begin = 0;  ///< first byte after the basis kind
+  std::uint64_t fingerprint = 0;
+  TreeFileReader reader(const std::string& path) const {
+    return TreeFileReader(path, bytes.data() + payload_begin, bytes.size() - payload_begin);
+  }
+};
+TreeFileContents read_tree_file(const std::string& path, TreeBasis expected,
+                                std::uint64_t expected_fingerprint);
+
+}  // namespace dwplan::detail
