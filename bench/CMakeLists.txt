@@ -18,6 +18,9 @@ dwplan_add_benchmark(planning_benchmark SOURCES planning_benchmark.cpp
   LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world)
 dwplan_add_benchmark(fractal_plan_table SOURCES fractal_plan_table.cpp
   LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world)
+# Plain vs balanced full-resolution solves, depths 3-4 (issue 14).
+dwplan_add_benchmark(balanced_solve_benchmark SOURCES balanced_solve_benchmark.cpp
+  LIBS dwplan_planning dwplan_chain dwplan_world)
 
 dwplan_add_benchmark(tree_benchmark SOURCES tree_benchmark.cpp LIBS dwplan_tree)
 dwplan_add_benchmark(localized_tree_benchmark SOURCES localized_tree_benchmark.cpp

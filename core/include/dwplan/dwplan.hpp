@@ -38,6 +38,8 @@
 #include "dwplan/tree/tree_io.hpp"
 
 // planning
+#include "dwplan/planning/balanced_solve.hpp"
+#include "dwplan/planning/bellman_certificate.hpp"
 #include "dwplan/planning/desirability_policy.hpp"
 #include "dwplan/planning/linear_operator.hpp"
 #include "dwplan/planning/multiscale_planner.hpp"
