@@ -51,8 +51,10 @@ bool identical(const SparseMatrixD& a_in, const SparseMatrixD& b_in) {
   b.makeCompressed();
   if (a.rows() != b.rows() || a.cols() != b.cols() || a.nonZeros() != b.nonZeros()) return false;
   const auto nnz = static_cast<std::size_t>(a.nonZeros());
-  return std::memcmp(a.outerIndexPtr(), b.outerIndexPtr(), sizeof(int) * (a.cols() + 1)) == 0 &&
-         std::memcmp(a.innerIndexPtr(), b.innerIndexPtr(), sizeof(int) * nnz) == 0 &&
+  if (std::memcmp(a.outerIndexPtr(), b.outerIndexPtr(), sizeof(int) * (a.cols() + 1)) != 0)
+    return false;
+  if (nnz == 0) return true;  // an empty matrix may hold null arrays: memcmp must not see them
+  return std::memcmp(a.innerIndexPtr(), b.innerIndexPtr(), sizeof(int) * nnz) == 0 &&
          std::memcmp(a.valuePtr(), b.valuePtr(), sizeof(double) * nnz) == 0;
 }
 
