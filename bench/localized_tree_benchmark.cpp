@@ -15,34 +15,13 @@
 #include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/tree/localized_tree.hpp"
 #include "dwplan/world/fractal_world.hpp"
+#include "fractal_chain_fixture.hpp"
 
 namespace {
 
-struct FractalChain {
-  dwplan::FractalWorld world;
-  dwplan::MarkovChain chain;
-};
-
-const FractalChain& fractal_chain(int depth) {
-  static std::map<int, std::unique_ptr<FractalChain>> cache;
-  auto& slot = cache[depth];
-  if (!slot) {
-    dwplan::FractalOptions fo;
-    fo.depth = depth;
-    dwplan::FractalWorld world = dwplan::make_fractal_world(fo);
-    const dwplan::SingleIntegrator dynamics(2, 1.0);  // paper Section VI-A: σ = 1, h = 0.01
-    dwplan::MarkovChain chain =
-        dwplan::build_markov_chain(world.states, dynamics, &world.world, dwplan::ChainOptions{});
-    slot = std::make_unique<FractalChain>(FractalChain{std::move(world), std::move(chain)});
-  }
-  return *slot;
-}
-
-double peak_rss_mib() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // ru_maxrss is in KiB on Linux
-}
+using dwplan::bench::fractal_chain;
+using dwplan::bench::FractalChain;
+using dwplan::bench::peak_rss_mib;
 
 // Args: depth, threads.
 void BM_LocalizedTreeBuild(benchmark::State& state) {
