@@ -101,6 +101,32 @@ TEST(PerronSolvers, ReversibleChainAllSolversIncludingLanczos) {
   expect_matches(shift_invert(A, tight()), ref, "shift_invert");
 }
 
+// EigenOptions::eigenvalue_hint: a known λ puts shift-invert's first shift next to it (one LU,
+// few solves); a hint above the Collatz–Wielandt start shift is not used.
+TEST(PerronSolvers, ShiftInvertStartsNextToAHintedEigenvalue) {
+  const int n = 80;
+  const TransitionMatrix P = testing::random_chain(n, 4, 21);
+  Task task{testing::random_cost(n, 22), 0.1};
+  const Eigen::VectorXd w = task.weights();
+  const DenseReference ref = dense_reference(P, w);
+  QPOperator A(P, w, 1);
+  const EigenResult cold = shift_invert(A, tight());
+  expect_matches(cold, ref, "shift_invert");
+  EigenOptions hinted = tight();
+  hinted.eigenvalue_hint = ref.lambda;
+  const EigenResult warm = shift_invert(A, hinted);
+  expect_matches(warm, ref, "shift_invert with the exact hint");
+  EXPECT_EQ(warm.factorizations, 1);
+  EXPECT_LE(warm.iterations, 3);
+  EXPECT_LE(warm.iterations, cold.iterations);
+  hinted.eigenvalue_hint = 10 * ref.lambda;  // above the bound: ignored
+  const EigenResult ignored = shift_invert(A, hinted);
+  expect_matches(ignored, ref, "shift_invert with a hint above the bound");
+  EXPECT_EQ(ignored.iterations, cold.iterations);
+  hinted.eigenvalue_hint = -1;
+  EXPECT_THROW(shift_invert(A, hinted), InputError);
+}
+
 TEST(PerronSolvers, UserStartVectorIsUsed) {
   const int n = 60;
   const TransitionMatrix P = testing::random_chain(n, 3, 11);

@@ -261,6 +261,9 @@ BalancedResult balanced_solve(PerronSolver solver, const TransitionMatrix& P, co
     const QPOperator A(B, ones, options.threads);
     EigenOptions eo = options.eigen;
     if (round > 0 || options.initial_value.size() > 0) eo.start = warm_start(A);
+    // Every round has the same λ (B is similar to Q P): the previous one's is shift_invert's shift.
+    if (round > 0 && result.rounds.back().status == EigenStatus::converged)
+      eo.eigenvalue_hint = result.lambda;
     const EigenResult solve = solve_perron(solver, A, eo);
     record.status = solve.status;
     record.lambda = solve.lambda;

@@ -74,6 +74,9 @@ void EigenOptions::validate(std::int64_t n) const {
                  "EigenOptions.shift_margin = " << shift_margin << " must be > 0");
   DWPLAN_REQUIRE(max_refactorizations >= 0,
                  "EigenOptions.max_refactorizations = " << max_refactorizations << " must be >= 0");
+  DWPLAN_REQUIRE(
+      std::isfinite(eigenvalue_hint) && eigenvalue_hint >= 0,
+      "EigenOptions.eigenvalue_hint = " << eigenvalue_hint << " must be finite and >= 0");
 }
 
 namespace detail {

@@ -58,6 +58,11 @@ EigenResult shift_invert(const QPOperator& A, const EigenOptions& options) {
     return result;
   }
   double sigma = upper * (1 + options.shift_margin);
+  // A known λ (EigenOptions::eigenvalue_hint): start next to it, from above.
+  if (options.eigenvalue_hint > 0) {
+    const double hinted = options.eigenvalue_hint * (1 + 1e-8);
+    if (start_positive && hinted < sigma && hinted > lo) sigma = hinted;
+  }
 
   const ColMatrix identity = [&] {
     ColMatrix I(n, n);

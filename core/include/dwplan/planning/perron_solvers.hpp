@@ -69,6 +69,16 @@ struct EigenOptions {
   double shift_margin = 1e-3;
   /// shift_invert: how many times the LU factorization may be redone with a closer shift (≥ 0).
   int max_refactorizations = 4;
+  /// shift_invert: an estimate of λ known to far better than shift_margin (≥ 0; 0 = none), e.g.
+  /// the previous balanced round's λ (the same λ: B is similar to Q P). The first shift is then
+  /// σ = eigenvalue_hint · (1 + 1e-8) when that is below the Collatz–Wielandt bound σ would
+  /// otherwise start from. Inverse iteration contracts by (σ − λ)/(σ − λ₂) per solve, so with a
+  /// tiny spectral gap (1.5 M states: λ − λ₂ ≪ shift_margin · λ) a σ from the bound barely moves
+  /// and σ = λ (1 + 1e-8) converges in a few solves. A σ at or below the start vector's
+  /// Collatz–Wielandt lower bound (≤ λ), or with a start vector that is not positive, is not
+  /// used; a σ just below λ would break positivity,
+  /// which the Perron post-processing reports (numerical_issue), so pass only converged λ's.
+  double eigenvalue_hint = 0;
   /// Throws InputError naming the field, its value and the bound (n = operator size).
   void validate(std::int64_t n) const;
 };
