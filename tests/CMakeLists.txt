@@ -61,6 +61,17 @@ if(DWPLAN_SANITIZE)
   target_compile_definitions(localized_tree_tests PRIVATE DWPLAN_SANITIZED_BUILD)
 endif()
 
+# The speed benchmark's task rule and route metric (bench/scale_tasks.hpp, issue 15).
+dwplan_add_test(scale_tasks_tests SOURCES scale_tasks_test.cpp LIBS dwplan_planning dwplan_world)
+
+# The Galerkin pencil planner on the localized tree (issue 15).
+dwplan_add_test(galerkin_planner_tests
+  SOURCES galerkin_planner_test.cpp
+  LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world)
+if(DWPLAN_SANITIZE)
+  target_compile_definitions(galerkin_planner_tests PRIVATE DWPLAN_SANITIZED_BUILD)
+endif()
+
 dwplan_add_test(local_tests
   SOURCES local_planner_test.cpp
   LIBS dwplan_local)

@@ -41,6 +41,7 @@
 #include "dwplan/planning/balanced_solve.hpp"
 #include "dwplan/planning/bellman_certificate.hpp"
 #include "dwplan/planning/desirability_policy.hpp"
+#include "dwplan/planning/galerkin_planner.hpp"
 #include "dwplan/planning/linear_operator.hpp"
 #include "dwplan/planning/multiscale_planner.hpp"
 #include "dwplan/planning/perron_solvers.hpp"
