@@ -19,11 +19,15 @@
 #include "dwplan/chain/dynamics.hpp"
 #include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/io/atomic_output.hpp"
+#include "dwplan/planning/desirability_policy.hpp"
+#include "dwplan/planning/galerkin_planner.hpp"
 #include "dwplan/planning/linear_operator.hpp"
 #include "dwplan/planning/multiscale_planner.hpp"
 #include "dwplan/planning/perron_solvers.hpp"
+#include "dwplan/planning/planning_metrics.hpp"
 #include "dwplan/planning/task.hpp"
 #include "dwplan/tree/diffusion_wavelet_tree.hpp"
+#include "dwplan/tree/localized_tree.hpp"
 #include "dwplan/world/fractal_world.hpp"
 #include "dwplan/world/world.hpp"
 
@@ -49,9 +53,12 @@ std::string reference_path(const std::string& name) {
   return reference_dir() + "/" + name + ".json";
 }
 
-// One regression case: the chain's states, world and task.
+// One regression case: the chain's states, world and task, and the tree it plans on.
 struct Case {
   std::string name, description;
+  /// false: the orthonormal diffusion wavelet tree and plan_multiscale (issue 4's references);
+  /// true: the localized tree (LocalizedTreeOptions defaults) and plan_galerkin (issue 15).
+  bool localized = false;
   StateSet states;
   std::unique_ptr<World> world;
   Eigen::VectorXd q;
@@ -86,6 +93,41 @@ Case two_rooms_case() {
   return c;
 }
 
+// The localized tree's per-level figures: one Galerkin sweep from the coarsest level to level 0
+// (GalerkinPlannerOptions defaults), then at every level j ẑ_j = Φ_j w_j with the Bellman
+// completion and its errors against the exact solution, as plan_accuracy does for the
+// orthonormal tree.
+std::vector<LevelAccuracy> localized_table(const TransitionMatrix& P, const Eigen::MatrixXd& X,
+                                           const Task& task, const EigenResult& exact,
+                                           int* tree_levels) {
+  const LocalizedTree tree = LocalizedTree::build(P, LocalizedTreeOptions{}, &X);
+  *tree_levels = tree.levels();
+  const GalerkinOperators ops = GalerkinOperators::build(tree, P, 0);
+  const GalerkinPlannerOptions options;
+  const PlanResult plan = plan_galerkin(tree, ops, P, task, options);
+  if (plan.status != EigenStatus::converged)
+    throw std::runtime_error("localized plan: " + plan.message);
+  const Eigen::VectorXd weights = task.weights();
+  const Eigen::VectorXd v = -exact.z.array().log();
+  std::vector<LevelAccuracy> table;
+  for (const PlannerLevel& lv : plan.levels) {
+    const Eigen::VectorXd z_raw = tree.scaling_functions(lv.level) * lv.w;
+    const FlooredDesirability d = apply_nonpositive_policy(options.nonpositive_policy, P, weights,
+                                                           lv.lambda, z_raw, options.z_floor);
+    const ValueErrors e = value_errors(v, d.v);
+    LevelAccuracy a;
+    a.level = lv.level;
+    a.dim = lv.dim;
+    a.rms_v = e.rms;
+    a.max_v = e.max;
+    a.lambda_error = eigenvalue_relative_error(exact.lambda, lv.lambda);
+    a.nonpositive = d.nonpositive;
+    a.completed = d.completed;
+    table.push_back(a);
+  }
+  return table;
+}
+
 // The figures a case is judged by.
 json compute(const Case& c) {
   const SingleIntegrator dynamics(2, 1.0);
@@ -94,7 +136,6 @@ json compute(const Case& c) {
   const Eigen::MatrixXd X = c.states;
   TreeOptions tree_options;  // the defaults (ε = 1e-6); without wavelets, which the global
   tree_options.compute_wavelets = false;  // planner never reads (they do not change Φ_j)
-  const DiffusionWaveletTree tree = DiffusionWaveletTree::build(chain.P, tree_options, &X);
 
   Task task;
   task.q = c.q;
@@ -106,17 +147,24 @@ json compute(const Case& c) {
   const EigenResult exact = shift_invert(qp, eo);
   if (!exact.ok()) throw std::runtime_error("shift-invert reference: " + exact.message);
 
-  const PlannerOptions planner;  // defaults, incl. the Bellman completion of nonpositive ẑ
-  const PlanResult plan = plan_multiscale(tree, chain.P, task, planner);
-  const std::vector<LevelAccuracy> table =
-      plan_accuracy(tree, chain.P, task, plan, exact.lambda, exact.z, planner);
+  std::vector<LevelAccuracy> table;
+  int tree_levels = 0;
+  if (c.localized) {
+    table = localized_table(chain.P, X, task, exact, &tree_levels);
+  } else {
+    const DiffusionWaveletTree tree = DiffusionWaveletTree::build(chain.P, tree_options, &X);
+    tree_levels = tree.levels();
+    const PlannerOptions planner;  // defaults, incl. the Bellman completion of nonpositive ẑ
+    const PlanResult plan = plan_multiscale(tree, chain.P, task, planner);
+    table = plan_accuracy(tree, chain.P, task, plan, exact.lambda, exact.z, planner);
+  }
 
   json out;
   out["case"] = c.name;
   out["description"] = c.description;
   out["states"] = chain.P.rows();
   out["nnz"] = chain.P.nonZeros();
-  out["tree_levels"] = tree.levels();
+  out["tree_levels"] = tree_levels;
   out["exact"] = {
       {"solver", "shift_invert"}, {"lambda", exact.lambda}, {"residual", exact.residual}};
   // Fingerprint of z (max z = 1): sum, 2-norm, min and its index, and evenly spaced samples.
@@ -220,6 +268,29 @@ void check_against_reference(const Case& c) {
 TEST(AccuracyRegression, FractalDepth1) { check_against_reference(fractal_case(1)); }
 
 TEST(AccuracyRegression, TwoRooms) { check_against_reference(two_rooms_case()); }
+
+// The same cases on the localized tree and the Galerkin pencil planner (issue 15).
+Case localized(Case c) {
+  c.name += "_localized";
+  c.description += "; localized tree (LocalizedTreeOptions defaults), Galerkin pencil planner";
+  c.localized = true;
+  return c;
+}
+
+TEST(AccuracyRegression, FractalDepth1Localized) {
+  check_against_reference(localized(fractal_case(1)));
+}
+
+TEST(AccuracyRegression, TwoRoomsLocalized) {
+  check_against_reference(localized(two_rooms_case()));
+}
+
+TEST(AccuracyRegression, FractalDepth2Localized) {
+#ifdef DWPLAN_SANITIZED_BUILD
+  GTEST_SKIP() << "the depth-2 case is checked in Release (its sanitized run takes minutes)";
+#endif
+  check_against_reference(localized(fractal_case(2)));
+}
 
 // The paper's 2,500-state task. Its tree takes about a minute in Release; under the sanitizers
 // it would take far longer, so that build skips it (the Release run covers it).
