@@ -12,6 +12,7 @@ namespace dwplan::cli {
 void add_chain_command(CLI::App& app);
 void add_tree_command(CLI::App& app);
 void add_plan_command(CLI::App& app);
+void add_solve_command(CLI::App& app);
 void add_fractal_command(CLI::App& app);
 void add_quadrotor_command(CLI::App& app);
 }  // namespace dwplan::cli
@@ -23,6 +24,7 @@ int main(int argc, char** argv) {
   dwplan::cli::add_chain_command(app);
   dwplan::cli::add_tree_command(app);
   dwplan::cli::add_plan_command(app);
+  dwplan::cli::add_solve_command(app);
   dwplan::cli::add_fractal_command(app);
   dwplan::cli::add_quadrotor_command(app);
   try {

@@ -1,8 +1,11 @@
 // `dwplan fractal`, phase (v): the closed loop on the SDE with receding-horizon control
-// (Proposition 1) from the start room to the goal, per policy (full resolution, global level l,
-// global + local), and its summary entry. Declared in fractal_run.hpp.
+// (Proposition 1) from the start room to the goal, per policy (full resolution on the certified
+// v, full resolution on the plain solve when it needed balancing, global level l, global +
+// local), and its summary entry. Declared in fractal_run.hpp.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -11,6 +14,10 @@
 
 namespace dwplan::cli::fractal {
 namespace {
+
+const std::string kFullResolution = "full resolution";
+const std::string kPlain = "full resolution (plain solve)";
+const std::string kGlobalLocal = "global + local";
 
 nlohmann::json policy_runs_json(const std::vector<FractalRun::PolicyRuns>& runs) {
   nlohmann::json out = nlohmann::json::object();
@@ -31,14 +38,40 @@ nlohmann::json policy_runs_json(const std::vector<FractalRun::PolicyRuns>& runs)
                    {"seconds", p.result.seconds}};
   }
   // Mean costs are over successful runs: a ratio needs successes on both sides.
-  if (runs.size() == 3 && runs[0].result.stats.successes > 0 &&
-      runs[2].result.stats.successes > 0 && runs[0].result.stats.mean_cost > 0)
-    out["cost_ratio_local_vs_full"] =
-        runs[2].result.stats.mean_cost / runs[0].result.stats.mean_cost;
+  const auto find = [&](const std::string& name) -> const ClosedLoopStats* {
+    for (const FractalRun::PolicyRuns& p : runs)
+      if (p.name == name) return &p.result.stats;
+    return nullptr;
+  };
+  const ClosedLoopStats* full = find(kFullResolution);
+  const ClosedLoopStats* local = find(kGlobalLocal);
+  if (full && local && full->successes > 0 && local->successes > 0 && full->mean_cost > 0)
+    out["cost_ratio_local_vs_full"] = local->mean_cost / full->mean_cost;
   return out;
 }
 
 }  // namespace
+
+Eigen::VectorXd controller_desirability(const Eigen::VectorXd& v, std::int64_t* floored) {
+  const double v_min = v.minCoeff();
+  Eigen::VectorXd z(v.size());
+  std::int64_t count = 0;
+  for (Eigen::Index n = 0; n < v.size(); ++n) {
+    z[n] = std::exp(-(v[n] - v_min));
+    if (!(z[n] >= std::numeric_limits<double>::min())) {
+      z[n] = std::numeric_limits<double>::min();
+      ++count;
+    }
+  }
+  if (floored) *floored = count;
+  return z;
+}
+
+double closed_loop_time_limit(const FractalRun& run) {
+  if (run.config.time_limit > 0) return run.config.time_limit;
+  const double hops = static_cast<double>(run.world().rooms_on_the_way().size()) - 1;
+  return std::max(120.0, 8.0 * hops);
+}
 
 // Phase (v): the closed loop from the start to the goal disk, per policy: once under the
 // configured wall rule and noise (collision, noise_scale), and once more with every wall contact
@@ -55,6 +88,7 @@ void run_closed_loop(FractalRun& run) {
   // 0/100 for every policy), hence the separate strict experiment at a lower noise.
   o.collision = run.config.collision == "fail" ? CollisionPolicy::fail : CollisionPolicy::stay;
   o.noise_scale = run.config.noise_scale;
+  o.time_limit = closed_loop_time_limit(run);
   const ClosedLoopSimulator simulator(*run.passive, o);
   ClosedLoopTask task;
   task.goal = goal_ball(w.goal_center, w.options.goal_radius);
@@ -65,18 +99,43 @@ void run_closed_loop(FractalRun& run) {
     return (Eigen::Vector2d(x[0], x[1]) - goal).norm() <= goal_radius ? goal_cost : free_cost;
   };
   const Eigen::VectorXd x0 = w.start;
-  // Global + local: Algorithm 3 from the current state every k_LP chain steps.
-  const double replans_per_k_lp = run.config.k_lp * run.config.h / simulator.replan_interval();
-  const int every = std::max(1, static_cast<int>(std::lround(replans_per_k_lp)));
-  const LocalPlanner& local = *run.local;
-  const PassiveTransitionModel& passive = *run.passive;
-  const auto replan = [&local, &passive](const Eigen::VectorXd& x) {
-    return local.plan(passive(x)).solution.z;
-  };
-  const std::vector<std::pair<std::string, PolicyFactory>> policies = {
-      {"full resolution", fixed_policy(run.exact.z)},
-      {"global level " + std::to_string(run.config.level), fixed_policy(run.plan_l.z)},
-      {"global + local", periodic_policy(replan, every)}};  // refined plan + Bellman region
+  std::vector<std::pair<std::string, PolicyFactory>> policies = {
+      {kFullResolution, fixed_policy(run.z_reference)}};  // the certified v
+  // The plain solve's z beside it when it needed balancing (issue 14: far from the goal it is
+  // noise, so the robot there is expected to wander). Its entries ≤ 0, if any, are floored at
+  // the smallest positive one (the controller needs z > 0).
+  if (run.balanced_used) {
+    Eigen::VectorXd z = run.exact.z;
+    double smallest = 1;
+    for (Eigen::Index n = 0; n < z.size(); ++n)
+      if (z[n] > 0) smallest = std::min(smallest, z[n]);
+    for (Eigen::Index n = 0; n < z.size(); ++n)
+      if (!(z[n] > 0)) z[n] = smallest;
+    policies.emplace_back(kPlain, fixed_policy(std::move(z)));
+  }
+  if (run.local) {
+    // Global + local: Algorithm 3 from the current state every k_LP chain steps.
+    const double replans_per_k_lp = run.config.k_lp * run.config.h / simulator.replan_interval();
+    const int every = std::max(1, static_cast<int>(std::lround(replans_per_k_lp)));
+    const LocalPlanner& local = *run.local;
+    const PassiveTransitionModel& passive = *run.passive;
+    const auto replan = [&local, &passive](const Eigen::VectorXd& x) {
+      return local.plan(passive(x)).solution.z;
+    };
+    policies.emplace_back("global level " + std::to_string(run.config.level),
+                          fixed_policy(run.plan_l.z));
+    policies.emplace_back(kGlobalLocal, periodic_policy(replan, every));  // refined + region
+  }
+  if (run.planned() && !run.local) {
+    // The global plan alone (the localized tree: no local planner on it). The controller
+    // (Proposition 1) takes a desirability and uses it only through P_nm z_m / (P z)_n
+    // (receding_horizon.hpp), so z is needed up to a factor: e^{−(v̂ − min v̂)} from the planner's
+    // finite v̂, never the planner's own z (balanced, it may underflow). Entries that would still
+    // underflow (a v̂ range beyond ~708; depth 4 spans ~95) are floored at the smallest normal
+    // double, counted in summary.json's global_plan.controller_floored.
+    policies.emplace_back("global level " + std::to_string(run.config.level),
+                          fixed_policy(controller_desirability(run.global_v)));
+  }
   for (const auto& [name, factory] : policies)
     run.closed_loop.push_back(
         {name, simulator.run_many(x0, factory, task, run.config.runs, run.config.run_seed)});
@@ -99,6 +158,12 @@ nlohmann::json closed_loop_json(const FractalRun& run) {
                                 ? "fail: a substep crossing a wall ends the run (a failure)"
                                 : "stay: a substep crossing a wall is discarded and counted";
   out["noise_scale"] = run.config.noise_scale;
+  out["time_limit"] = closed_loop_time_limit(run);
+  if (!run.planned()) {
+    out["global"] = {{"skipped", run.global_skipped}};
+  } else if (!run.local) {
+    out[kGlobalLocal] = {{"skipped", run.local_report.value("skipped", std::string())}};
+  }
   if (!run.strict_closed_loop.empty()) {
     nlohmann::json strict = policy_runs_json(run.strict_closed_loop);
     strict["collision_policy"] = "fail: a substep crossing a wall ends the run (a failure)";

@@ -2,19 +2,22 @@
 // command. Stages (each a function of fractal_run.hpp, timed, shown by the progress line):
 //   world      the fractal rooms world and its samples                   (phase i)
 //   chain      the Markov chain P of the single integrator (h, σ)        (phase i)
-//   tree       the diffusion wavelet tree of Pᵀ (ε), room/group levels   (phase ii, Algorithm 1)
-//   reference  the exact full-resolution solution (shift-invert)         (phase iii baseline)
+//   tree       the diffusion wavelet tree of Pᵀ (ε), room/group levels   (phase ii, Algorithm 1);
+//              orthonormal at depth ≤ 2, localized above (config basis)
+//   reference  the full-resolution solution (shift-invert), balanced and certified when the
+//              plain one spans more than double resolves (issue 14)      (phase iii baseline)
 //   plan       global planning (Algorithm 2) swept from J down to level 0, so that the per-level
 //              table and Fig. 4 cover every level; the global plan is level l of that sweep
 //              (identical to a sweep stopped at l, since each level is solved from the coarser
-//              one only)                                                  (phase iii)
+//              one only); on the localized tree the Galerkin pencil planner at the room level
+//              (galerkin_planner.hpp; balanced when the reference is)    (phase iii)
 //   local      local planning (Algorithm 3) with the robot at the centre of the start room
 //              (the furthest-left, uppermost room): |v − v̂| before/after, weighted by the
 //              occupancy d^{π*} and on the rooms on the way to the goal  (phase iv, Fig. 5)
 //   control    closed loop on the SDE with receding-horizon control (Proposition 1) from the
 //              start room to the goal, `runs` seeded runs per policy: full resolution, global
 //              level l, global + local (stationary refinement once, then the Bellman region
-//              re-planned every k_LP steps)                              (phase v)
+//              re-planned every k_LP steps; orthonormal tree only)       (phase v)
 //   figures    PNG/SVG/PDF figures (fractal_figures.hpp)
 //   summary    DIR/values.csv, then DIR/summary.json last (its presence marks a finished run)
 //
@@ -71,12 +74,14 @@ void run_fractal(const CommonOptions& common, const FractalConfig& config,
   if (!tree_files.load.empty()) eps << " (loading " << tree_files.load << ")";
   stage(run, progress, "tree", eps.str(), [&] { fractal::build_tree(run); });
   stage(run, progress, "reference", "exact solution", [&] { fractal::solve_reference(run); });
-  stage(run, progress, "plan", "levels " + std::to_string(run.tree.levels()) + " to 0",
+  stage(run, progress, "plan", "levels " + std::to_string(fractal::tree_levels(run)) + " to 0",
         [&] { fractal::plan_global(run); });
   stage(run, progress, "local", "Algorithm 3 at the start room", [&] { fractal::plan_local(run); });
+  const int policies =
+      1 + (run.balanced_used ? 1 : 0) + (run.planned() ? 1 : 0) + (run.local ? 1 : 0);
   stage(run, progress, "control",
-        std::to_string(config.runs) + " closed-loop runs x 3 policies" +
-            (config.strict_noise_scale > 0 ? " x 2 wall rules" : ""),
+        std::to_string(config.runs) + " closed-loop runs x " + std::to_string(policies) +
+            " policies" + (config.strict_noise_scale > 0 ? " x 2 wall rules" : ""),
         [&] { fractal::run_closed_loop(run); });
   stage(run, progress, "figures", config.format, [&] { fractal::write_figures(run); });
   stage(run, progress, "summary", "", [&] {
@@ -99,8 +104,8 @@ void add_fractal_command(CLI::App& app) {
   auto tree_files = std::make_shared<TreeFiles>();
   command->add_option("--tree", tree_files->load,
                       "Load the diffusion wavelet tree from FILE (written by --save-tree or "
-                      "`dwplan tree`) instead of building it; it must belong to this run's chain, "
-                      "eps and engine");
+                      "`dwplan tree`) instead of building it; it must belong to this run's chain "
+                      "and basis (orthonormal: eps and engine too)");
   command->add_option("--save-tree", tree_files->save,
                       "Also save the diffusion wavelet tree to FILE (for --tree)");
   command->callback(

@@ -152,7 +152,7 @@ const std::vector<Field>& fields() {
   static const std::vector<Field> table = [] {
     using C = FractalConfig;
     std::vector<Field> t;
-    t.push_back(numeric_field("depth", &C::depth, "Fractal depth L: 5^L rooms", {1, 3}));
+    t.push_back(numeric_field("depth", &C::depth, "Fractal depth L: 5^L rooms", {1, 4}));
     t.push_back(
         numeric_field("samples_per_room", &C::samples_per_room, "Samples per room", {4, 2000}));
     t.push_back(numeric_field("seed", &C::seed, "Sampling seed", {0, 0}));
@@ -162,7 +162,17 @@ const std::vector<Field>& fields() {
         numeric_field("radius", &C::radius, "Gaussian truncation radius (Mahalanobis)", {1, 10}));
     t.push_back(numeric_field("eps", &C::eps, "Tree QR precision epsilon", {1e-12, 0.5}));
     t.push_back(choice_field("engine", &C::engine, "Tree QR engine", {"gram-schmidt", "spqr"}));
-    t.push_back(numeric_field("level", &C::level, "Output level l of the global plan", {0, 40}));
+    t.push_back(choice_field("basis", &C::basis,
+                             "Tree basis (auto: orthonormal at depth <= 2, localized above)",
+                             {"auto", "orthonormal", "localized"}));
+    t.push_back(choice_field("balanced", &C::balanced,
+                             "Balanced reference solve (auto: when the plain solution's range "
+                             "exceeds double precision)",
+                             {"auto", "on", "off"}));
+    t.push_back(numeric_field("level", &C::level,
+                              "Output level l of the global plan (localized tree: the room "
+                              "level unless given)",
+                              {0, 40}));
     t.push_back(choice_field("solver", &C::solver, "Level solver", {"power", "arnoldi"}));
     t.push_back(numeric_field("tolerance", &C::tolerance, "Residual tolerance per level",
                               {0, 1e-2, true, false}));
@@ -185,6 +195,10 @@ const std::vector<Field>& fields() {
                               {0, 10, true, false}));
     t.push_back(numeric_field("runs", &C::runs, "Closed-loop runs per policy", {1, 100000}));
     t.push_back(numeric_field("run_seed", &C::run_seed, "Closed-loop noise seed", {0, 0}));
+    t.push_back(numeric_field("time_limit", &C::time_limit,
+                              "Closed loop: simulated seconds per run (0 = auto: max(120, 8 s per "
+                              "door hop from start to goal))",
+                              {0, 1e5}));
     t.push_back(choice_field("collision", &C::collision,
                              "Closed loop: a substep crossing a wall is discarded and counted "
                              "(stay) or ends the run (fail)",
@@ -237,6 +251,7 @@ void FractalConfig::apply_json(const nlohmann::json& object, const std::string& 
                      source << ": unknown key '" << it.key() << "' (known keys: " << known << ")");
     }
     f->from_json(it.value(), *this, source);
+    if (it.key() == "level") level_given = true;
   }
 }
 
@@ -277,7 +292,10 @@ FractalConfig FractalOptionBinding::resolve() const {
   FractalConfig c;
   if (!config_path_->empty()) c = read_fractal_config(*config_path_);
   for (const Field& f : fields())
-    if (command_->get_option(option_name(f.key))->count() > 0) f.copy(*cli_, c);
+    if (command_->get_option(option_name(f.key))->count() > 0) {
+      f.copy(*cli_, c);
+      if (f.key == "level") c.level_given = true;
+    }
   c.validate("command line");
   return c;
 }

@@ -19,7 +19,10 @@ namespace dwplan::cli {
 
 struct FractalConfig {
   // Phase (i): the world, its samples and the Markov chain.
-  int depth = 2;               ///< fractal depth L, 5^L rooms; 1 … 3 (paper: 2)
+  /// Fractal depth L, 5^L rooms; 1 … 4 (paper: 2). Depth 4 (62,500 states) was measured at
+  /// 5.0 GiB peak RSS (localized tree 164 s, its file 1.6 GB); depth 5 is not offered (its
+  /// localized tree alone takes 481 s and 12 GiB, bench/localized_tree_benchmark).
+  int depth = 2;
   int samples_per_room = 100;  ///< 4 … 2000 (paper: 100, so 2,500 states)
   std::uint64_t seed = 1;      ///< sampling seed
   double h = 0.01;             ///< time step, (0, 1] (paper: 0.01)
@@ -28,8 +31,23 @@ struct FractalConfig {
   // Phase (ii): the diffusion wavelet tree.
   double eps = 1e-6;                    ///< QR precision ε, [1e-12, 0.5] (paper: 1e-6)
   std::string engine = "gram-schmidt";  ///< "gram-schmidt" or "spqr"
+  /// The tree's basis: "orthonormal" (DiffusionWaveletTree, eps and engine above), "localized"
+  /// (LocalizedTree with LocalizedTreeOptions' defaults; eps and engine do not apply) or "auto":
+  /// orthonormal at depth ≤ 2, localized at depth ≥ 3 (the orthonormal tree's first compressing
+  /// level is dense, so it cannot be built above ≈ 2,500 states).
+  std::string basis = "auto";
+  // Phase (iii): the full-resolution reference.
+  /// Balanced solve of the reference (balanced_solve.hpp): "on", "off" or "auto" (balance when the
+  /// plain solution spans more than double precision resolves, needs_balancing: depth ≥ 3).
+  std::string balanced = "auto";
   // Phase (iii): global planning.
-  int level = 8;                 ///< output level l of the global plan, 0 … 40 (paper: 8)
+  /// Output level l of the global plan, 0 … 40 (paper: 8). On the orthonormal tree it is used as
+  /// given (default 8). On the localized tree the Galerkin planner runs at the room level (the
+  /// first level with |X_j| ≤ 2 × rooms, paper Fig. 2) unless `level` was set explicitly (option
+  /// or config file, level_given); the level the run planned at is what summary.json reports.
+  int level = 8;
+  /// Whether `level` came from the command line or the config file (not a key of its own).
+  bool level_given = false;
   std::string solver = "power";  ///< level solver: "power" or "arnoldi"
   double tolerance = 1e-8;       ///< residual per level, (0, 1e-2]
   int dense_max_size = 400;      ///< levels with |X_j| ≤ this are solved densely, 0 … 3000
@@ -54,6 +72,11 @@ struct FractalConfig {
   double tau_r = 0.05;         ///< re-planning period τ_r, (0, h k_RHC] (default 0.05)
   int runs = 100;              ///< closed-loop runs per policy, 1 … 100000 (default 100)
   std::uint64_t run_seed = 1;  ///< seed of the closed-loop noise
+  /// Simulated seconds a run may take, [0, 1e5]; 0 = auto: max(120, 8 s × the door hops from the
+  /// start room to the goal room), so 120 s at depths 1–2 (8 hops at depth 2), 208 s at depth 3
+  /// (26 hops), 640 s at depth 4 (80 hops). Measured with the certified v: at depth 3 a 120 s
+  /// limit timed out 34 of 100 runs; at depth 4 the time to goal was 361 ± 61 s (4.5 s per hop).
+  double time_limit = 0;
   /// What a substep crossing a wall does in the closed loop (ClosedLoopOptions::collision):
   /// "stay" (default: the substep is discarded and counted as a wall contact — the chain's own
   /// wall model, whose transitions across walls are removed) or "fail" (the run ends as a

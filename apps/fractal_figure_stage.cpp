@@ -51,7 +51,7 @@ std::vector<StateFunction> scaling_function_panels(const FractalRun& run) {
   const auto add_level = [&](int j, const std::vector<int>& labels, int start_label, int goal_label,
                              const char* what) {
     if (j < 0) return;
-    const SparseMatrixD& phi = run.tree.scaling_functions(j);
+    const SparseMatrixD& phi = scaling_functions(run, j);
     const auto a = most_concentrated(phi, labels, start_label, -1);
     const auto b = most_concentrated(phi, labels, goal_label, a.first);
     for (const auto& [k, share, where] :
@@ -83,29 +83,46 @@ void write_figures(FractalRun& run) {
   save(plot_state_map(view, run.task.q, "cost q(x)", "q"), "cost");
 
   std::vector<StateFunction> v_hat;
-  for (int j : run.config.figure_levels)
-    v_hat.push_back({"v_hat_" + std::to_string(j) + " = -log(Phi_" + std::to_string(j) + " w_" +
-                         std::to_string(j) + "), " + std::to_string(run.tree.dim(j)) + " bases",
-                     v_hat_at(run, j)});
+  // The plain solve beside the certified v when it needed balancing: its v flattens where z
+  // reaches the eigensolver's noise floor (issue 14).
+  if (run.balanced_used)
+    v_hat.push_back({"value v, plain solve (not certified, max |r| " +
+                         [&] {
+                           std::ostringstream r;
+                           r << std::setprecision(2) << run.plain_certificate.max_abs;
+                           return r.str();
+                         }() +
+                         ")",
+                     run.v_plain});
+  if (run.planned())
+    for (int j : run.basis == TreeBasis::orthonormal ? run.config.figure_levels : value_levels(run))
+      v_hat.push_back({"v_hat_" + std::to_string(j) + " = -log(Phi_" + std::to_string(j) + " w_" +
+                           std::to_string(j) + "), " + std::to_string(tree_dim(run, j)) + " bases",
+                       v_hat_at(run, j)});
   save(plot_cost_and_values(view, run.task.q, run.v, v_hat), "values");
 
   const std::vector<StateFunction> phi = scaling_function_panels(run);
   if (!phi.empty()) save(plot_scaling_functions(view, phi, 2), "scaling_functions");
 
-  std::vector<LevelPoint> points;
-  for (const LevelAccuracy& a : run.table)
-    points.push_back(
-        {a.level, a.dim, a.rms_v, a.method == "dense" ? -1 : a.iterations, a.cold_iterations});
-  save(plot_level_accuracy(points), "levels");
-
-  // Fig. 5: |v − v̂_l| before and after local planning, the rooms on the way highlighted.
-  std::vector<plot::Rect> highlight;
-  for (int r : run.path_rooms) {
-    const Box& b = run.world().rooms[r];
-    highlight.push_back({b.lo[0], b.lo[1], b.hi[0], b.hi[1]});
+  // Fig. 4 needs the orthonormal sweep's per-level accuracy table and Fig. 5 the local plan (on
+  // the localized tree both are skipped, which summary.json says).
+  if (!run.table.empty()) {  // the orthonormal sweep's per-level accuracy
+    std::vector<LevelPoint> points;
+    for (const LevelAccuracy& a : run.table)
+      points.push_back(
+          {a.level, a.dim, a.rms_v, a.method == "dense" ? -1 : a.iterations, a.cold_iterations});
+    save(plot_level_accuracy(points), "levels");
   }
-  save(plot_error_before_after(view, run.error_before, run.error_after, highlight),
-       "local_planning");
+  if (run.local) {
+    // Fig. 5: |v − v̂_l| before and after local planning, the rooms on the way highlighted.
+    std::vector<plot::Rect> highlight;
+    for (int r : run.path_rooms) {
+      const Box& b = run.world().rooms[r];
+      highlight.push_back({b.lo[0], b.lo[1], b.hi[0], b.hi[1]});
+    }
+    save(plot_error_before_after(view, run.error_before, run.error_after, highlight),
+         "local_planning");
+  }
 
   // Closed-loop trajectories: the first three runs of each policy.
   std::vector<TrajectoryPath> paths;

@@ -17,6 +17,18 @@ const plot::Color kStart{1.0, 1.0, 1.0, 1};
 
 plot::Rect to_rect(const Box& b) { return {b.lo[0], b.lo[1], b.hi[0], b.hi[1]}; }
 
+// A map figure's default size in device units, grown by the view's figure_scale.
+int scaled(int px, const WorldView& view) {
+  return static_cast<int>(std::lround(px * std::max(1.0, view.figure_scale)));
+}
+
+// Panel pixels per data unit of a map figure `width` px wide with `columns` panels, roughly
+// (the axes, labels and colour bar take ≈ 100 px of each panel's width).
+double pixels_per_unit(const WorldView& view, int width, int columns) {
+  const double extent = std::max(view.hi.x() - view.lo.x(), view.hi.y() - view.lo.y());
+  return std::max(1.0, static_cast<double>(width) / columns - 100) / extent;
+}
+
 std::vector<double> to_std(const Eigen::VectorXd& v) {
   return std::vector<double>(v.data(), v.data() + v.size());
 }
@@ -137,6 +149,9 @@ WorldView make_world_view(const FractalWorld& world) {
   const double inner = o.cell_size - o.wall_thickness;
   WorldView v = make_world_view(world.world, world.states,
                                 inner / std::sqrt(static_cast<double>(o.samples_per_room)));
+  // ≥ 20 px per lattice cell in a ≈ 700 px map panel: 3^depth cells across.
+  const double cells = (v.hi.x() - v.lo.x()) / o.cell_size;
+  v.figure_scale = std::max(1.0, 20 * cells / 700);
   v.has_start = true;
   v.start = world.start;
   v.goal = world.goal_center;
@@ -149,10 +164,13 @@ WorldView make_world_view(const FractalWorld& world) {
 plot::Figure plot_world(const WorldView& view) {
   plot::Figure f;
   f.title = "World: " + std::to_string(view.states()) + " sampled states, walls and goal";
-  f.width = 760;
-  f.height = 760;
+  f.width = scaled(760, view);
+  f.height = scaled(760, view);
   plot::Panel& p = map_panel(f, view, "");
   add_walls(p, view);
+  // Sample discs scale with the sampling density (0.8 of the spacing), at most 3 px.
+  const double disc =
+      std::clamp(0.8 * view.marker_size * pixels_per_unit(view, f.width, 1), 0.5, 3.0);
   if (view.room.size() == view.states() && !view.room.empty()) {
     std::map<int, std::pair<std::vector<double>, std::vector<double>>> by_colour;
     for (std::size_t n = 0; n < view.states(); ++n) {
@@ -162,9 +180,9 @@ plot::Figure plot_world(const WorldView& view) {
     }
     for (auto& [c, xy] : by_colour)
       p.add_points(std::move(xy.first), std::move(xy.second), plot::palette(c), plot::Marker::disc,
-                   3);
+                   disc);
   } else {
-    p.add_points(view.x, view.y, plot::palette(0), plot::Marker::disc, 3, "samples");
+    p.add_points(view.x, view.y, plot::palette(0), plot::Marker::disc, disc, "samples");
   }
   add_start_goal(p, view, true);
   return f;
@@ -174,8 +192,8 @@ plot::Figure plot_state_map(const WorldView& view, const Eigen::VectorXd& values
                             const std::string& title, const std::string& value_label) {
   require_size(view, values, title);
   plot::Figure f;
-  f.width = 800;
-  f.height = 700;
+  f.width = scaled(800, view);
+  f.height = scaled(700, view);
   plot::Panel& p = map_panel(f, view, title);
   add_values(p, view, values);
   add_walls(p, view);
@@ -193,8 +211,8 @@ plot::Figure plot_cost_and_values(const WorldView& view, const Eigen::VectorXd& 
   f.title = "Cost, value and its multiscale approximations (paper Fig. 3)";
   f.columns = 2;
   const int panels = 2 + static_cast<int>(v_hat.size());
-  f.width = 1200;
-  f.height = 40 + 520 * ((panels + 1) / 2);
+  f.width = scaled(1200, view);
+  f.height = 40 + scaled(520, view) * ((panels + 1) / 2);
 
   plot::Panel& pq = map_panel(f, view, "cost q(x)");
   add_values(pq, view, q);
@@ -225,8 +243,8 @@ plot::Figure plot_scaling_functions(const WorldView& view,
   f.columns = columns;
   const int n = static_cast<int>(functions.size());
   const int rows = (n + columns - 1) / columns;
-  f.width = 600 * std::min(columns, n);
-  f.height = 40 + 520 * rows;
+  f.width = scaled(600, view) * std::min(columns, n);
+  f.height = 40 + scaled(520, view) * rows;
   for (const StateFunction& s : functions) {
     require_size(view, s.values, s.title);
     plot::Panel& p = map_panel(f, view, s.title);
@@ -287,8 +305,8 @@ plot::Figure plot_error_before_after(const WorldView& view, const Eigen::VectorX
   plot::Figure f;
   f.title = "Value error |v - v_hat| before and after local planning (paper Fig. 5)";
   f.columns = 2;
-  f.width = 1200;
-  f.height = 580;
+  f.width = scaled(1200, view);
+  f.height = scaled(580, view);
   const double hi = std::max({finite_max(error_before), finite_max(error_after), 1e-12});
   const std::string label = "|v - v_hat| (shared scale)";
   add_shared_scale_panel(f, view, "before local planning", error_before, hi, label, highlight);
@@ -302,8 +320,8 @@ plot::Figure plot_trajectories(const WorldView& view,
                                double goal_radius) {
   plot::Figure f;
   f.title = "Closed-loop trajectories";
-  f.width = 800;
-  f.height = 800;
+  f.width = scaled(800, view);
+  f.height = scaled(800, view);
   plot::Panel& p = map_panel(f, view, "");
   add_walls(p, view);
 

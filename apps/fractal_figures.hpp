@@ -4,7 +4,9 @@
 // plot::Figure; save it with plot::save_figure (PNG, SVG or PDF).
 //
 // Maps draw the states as squares of side `marker_size` (the sample spacing) coloured by a value
-// with viridis and a colour bar, over the walls and solid blocks as dark filled rectangles.
+// with viridis and a colour bar, over the walls and solid blocks as dark filled rectangles. Map
+// figures grow with the world (WorldView::figure_scale) so that walls and rooms stay legible at
+// depths 3–4 (27 and 81 rooms across).
 #include <Eigen/Core>
 
 #include <string>
@@ -24,6 +26,9 @@ struct WorldView {
   std::vector<std::vector<Eigen::Vector2d>> polygons;  ///< polygon obstacles
   std::vector<double> x, y;                            ///< the states
   double marker_size = 0.1;  ///< side of a state's square (data units), > 0
+  /// Map figures are figure_scale times their default size (≥ 1): the fractal view picks it so
+  /// that a lattice cell (room + wall) spans ≥ 20 px (1 at depths ≤ 3, 2.3 at depth 4).
+  double figure_scale = 1;
   bool has_start = false;
   Eigen::Vector2d start{0, 0};    ///< the robot's start (start room centre)
   Eigen::Vector2d goal{0, 0};     ///< the goal centre
@@ -36,10 +41,13 @@ struct WorldView {
 /// A 2-D world and its states; marker_size > 0. InputError unless both are 2-D.
 WorldView make_world_view(const World& world, const StateSet& states, double marker_size);
 /// The fractal world with its samples, rooms, start and goal; marker_size = the room's inner
-/// width / sqrt(samples per room), the mean spacing of the stratified samples.
+/// width / sqrt(samples per room), the mean spacing of the stratified samples; figure_scale as
+/// documented above.
 WorldView make_world_view(const FractalWorld& world);
 
-/// The world with its samples (coloured by room when known), walls, start and goal.
+/// The world with its samples (coloured by room when known), walls, start and goal. The samples
+/// are discs of diameter 0.8 · marker_size in data units (at most 3 px), so that they stay apart
+/// however dense the sampling.
 plot::Figure plot_world(const WorldView& view);
 
 /// One map of `values` (one per state) with a colour bar labelled `value_label`.

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "dwplan/planning/linear_operator.hpp"
@@ -25,10 +26,20 @@ void plan_local(FractalRun& run) {
   const FractalWorld& w = run.world();
   run.passive = std::make_unique<PassiveTransitionModel>(run.chain, *run.dynamics, &w.world,
                                                          run.chain_options);
+  run.path_rooms = w.rooms_on_the_way();
+  if (!run.planned() || run.basis != TreeBasis::orthonormal) {
+    // Algorithm 3 refines a global plan, and LocalPlanner works on the orthonormal tree.
+    run.local_report = {{"skipped", run.planned()
+                                        ? "the local planner (LocalPlanner) runs on the "
+                                          "orthonormal tree only"
+                                        : "no global plan to refine: " + run.global_skipped}};
+    return;
+  }
   PlannerOptions o = run.planner;
   o.level = run.config.level;
   o.cold_start_reference = false;
-  run.plan_l = plan_multiscale(run.tree, run.chain.P, run.task, o);
+  std::string skipped;
+  run.plan_l = *plan_on_tree(run, o, skipped);  // planned(): the sweep above succeeded
   LocalPlanOptions lo;
   lo.k_lp = run.config.k_lp;
   lo.tolerance = run.config.tolerance;
@@ -37,7 +48,6 @@ void plan_local(FractalRun& run) {
   const Eigen::VectorXd x_cur = w.start;
   const Eigen::SparseVector<double> p_passive = (*run.passive)(x_cur);
   const Eigen::VectorXd& v_before = run.plan_l.v;
-  run.path_rooms = w.rooms_on_the_way();
   Eigen::VectorXd on_the_way = Eigen::VectorXd::Zero(run.chain.states.rows());
   for (Eigen::Index n = 0; n < on_the_way.size(); ++n)
     if (std::find(run.path_rooms.begin(), run.path_rooms.end(), w.room[n]) != run.path_rooms.end())
@@ -128,7 +138,7 @@ void plan_local(FractalRun& run) {
       {"dim", ref.dim},
       {"lambda", ref.lambda},
       {"lambda_global", run.plan_l.lambda},
-      {"lambda_exact", run.exact.lambda},
+      {"lambda_exact", run.lambda},
       {"rms_v_error", run.config.stationary_share > 0 ? value_errors(run.v, ref.v).rms : -1.0},
       {"seconds", ref.form_seconds + ref.solve_seconds}};
 }

@@ -1,12 +1,17 @@
 // `dwplan plan`: phase (iii) — global planning on compressed MDPs (Algorithm 2) for a task on a
-// chain, against the exact full-resolution solution (shift-invert, residual ≤ 1e-12).
-// Writes DIR/z.csv, DIR/v.csv, DIR/v_hat_<j>.csv per written level, DIR/v_hat_refined.csv with
-// --stationary-share, and DIR/summary.json (last).
+// chain, against the exact full-resolution solution (shift-invert, residual ≤ 1e-12), balanced
+// when its values span more than double resolves (--balanced, balanced_reference.hpp).
+// Writes the reference's DIR/v.csv, DIR/log_z.csv and DIR/z.csv (the rule of value_output.hpp),
+// DIR/q.csv, DIR/v_hat_<j>.csv per written level, DIR/v_hat_refined.csv with --stationary-share,
+// and DIR/summary.json (last), which holds the log-form Bellman certificate of the reference and of
+// every written v̂ level.
+#include <cfloat>
 #include <iomanip>
 #include <iostream>
 #include <memory>
 #include <stdexcept>
 
+#include "balanced_reference.hpp"
 #include "chain_source.hpp"
 #include "cli_common.hpp"
 #include "dwplan/error.hpp"
@@ -18,18 +23,19 @@
 #include "dwplan/planning/planning_metrics.hpp"
 #include "dwplan/tree/diffusion_wavelet_tree.hpp"
 #include "dwplan/tree/tree_io.hpp"
-#include "task_file.hpp"
+#include "problem_options.hpp"
+#include "value_output.hpp"
 
 namespace dwplan::cli {
 namespace {
 
 struct PlanCommandOptions {
   CommonOptions common;
-  ChainSourceOptions source;
+  ProblemOptions problem;
   TreeOptions tree;
   std::string engine = "gram-schmidt";
   std::string tree_file;
-  std::string task_file;
+  std::string balanced = "auto";
   PlannerOptions planner;
   std::string level_solver = "power";
   std::string nonpositive_policy = "bellman_completion";
@@ -37,20 +43,13 @@ struct PlanCommandOptions {
   double stationary_share = 0;    ///< > 0: also the stationary refinement of the level-l plan
 };
 
-void write_column(const OutputDirectory& out, const std::string& name, const std::string& header,
-                  const Eigen::VectorXd& values) {
-  out.write(name, [&](std::ostream& s) {
-    s << header << '\n' << std::setprecision(17);
-    for (Eigen::Index i = 0; i < values.size(); ++i) s << values[i] << '\n';
-  });
-}
-
 // Beyond the paper (LocalPlanOptions::stationary_share, dwplan/local/local_planner.hpp): the
 // level-l plan re-solved at full resolution on the states where its optimal chain settles, in one
 // eigenproblem on [Φ_l, e_R]. Writes v_hat_refined.csv; returns its summary entry.
 nlohmann::json refine_plan(const PlanCommandOptions& o, const DiffusionWaveletTree& tree,
                            const TransitionMatrix& P, const Task& task, const PlanResult& plan,
-                           const EigenResult& exact, const OutputDirectory& out) {
+                           const Eigen::VectorXd& exact_v, double exact_lambda,
+                           const OutputDirectory& out) {
   LocalPlanOptions lo;
   lo.method = LocalMethod::bellman_region;
   lo.stationary_share = o.stationary_share;
@@ -63,33 +62,37 @@ nlohmann::json refine_plan(const PlanCommandOptions& o, const DiffusionWaveletTr
   const AugmentedSolution& r = refiner.refinement();
   DWPLAN_REQUIRE(r.status == EigenStatus::converged,
                  "--stationary-share: the refinement did not converge: " << r.message);
+  require_finite_values(r.v, "v_hat_refined.csv");
   write_column(out, "v_hat_refined.csv", "v_hat", r.v);
-  const ValueErrors e = value_errors(value_from_desirability(exact.z), r.v);
+  const ValueErrors e = value_errors(exact_v, r.v);
   return {{"share", o.stationary_share},
           {"level", plan.level},
           {"states", static_cast<std::int64_t>(refiner.stationary_states().size())},
           {"dim", r.dim},
           {"lambda", r.lambda},
-          {"lambda_error", eigenvalue_relative_error(exact.lambda, r.lambda)},
+          {"lambda_error", eigenvalue_relative_error(exact_lambda, r.lambda)},
           {"rms_v_error", e.rms},
           {"max_v_error", e.max},
           {"nonpositive", r.nonpositive},
+          {"certificate", to_json(bellman_certificate(P, task, r.v, o.common.threads))},
           {"seconds", refiner.setup_seconds()}};
 }
 
-Task make_task(const PlanCommandOptions& o, const ChainSource& source) {
-  if (!o.task_file.empty())
-    return read_task_file(o.task_file, source.chain.states, o.source.chain.h);
-  DWPLAN_REQUIRE(source.world.fractal.has_value(),
-                 "--task FILE.json is required unless --world fractal (whose goal defines q)");
-  Task task;
-  task.h = o.source.chain.h;
-  task.q = source.world.fractal->cost(source.chain.states);
-  task.validate(source.chain.states.rows());
-  return task;
+// The reference desirability for plan_accuracy: the plain solver's z as it is, or e^{−v} of the
+// balanced v (max z = 1), which must then be a normal double everywhere (v range ≤ 708).
+Eigen::VectorXd reference_desirability(const FullSolution& s) {
+  if (!s.balanced) return s.plain.z;
+  const Eigen::VectorXd z = (-(s.v.array() - s.v.minCoeff())).exp().matrix();
+  DWPLAN_REQUIRE(z.minCoeff() >= DBL_MIN,
+                 "plan: the balanced reference's v range "
+                     << s.v.maxCoeff() - s.v.minCoeff()
+                     << " exceeds what the accuracy table's z = e^-v represents (708); use "
+                        "`dwplan solve` for this chain");
+  return z;
 }
 
 void run_plan(PlanCommandOptions o) {
+  const BalanceMode balance_mode = parse_balance_mode(o.balanced);
   // Checked before any work: planning on the localized tree is the next issue's (issue 13).
   if (!o.tree_file.empty())
     DWPLAN_REQUIRE(tree_file_basis(o.tree_file) == TreeBasis::orthonormal,
@@ -97,7 +100,7 @@ void run_plan(PlanCommandOptions o) {
                              << " holds a localized tree; the global planner needs the "
                                 "orthonormal tree for now (build it with `dwplan tree --basis "
                                 "orthonormal`)");
-  const ChainSource source = load_chain_source(o.source, o.common.threads);
+  const ChainSource source = load_chain_source(o.problem.source, o.common.threads);
   const TransitionMatrix& P = source.chain.P;
 
   DiffusionWaveletTree tree;
@@ -110,13 +113,25 @@ void run_plan(PlanCommandOptions o) {
     const Eigen::MatrixXd coordinates = source.chain.states;
     tree = DiffusionWaveletTree::build(P, tree_options, &coordinates);
   }
-  const Task task = make_task(o, source);
+  const Task task = make_task(o.problem, source);
 
-  // The exact baseline (shift-invert, with fallbacks; see cli_common.hpp).
+  // The exact baseline (shift-invert, with fallbacks; see cli_common.hpp), balanced when needed.
   const Eigen::VectorXd q_weights = task.weights();
-  const ExactReference reference = solve_exact_reference(P, task, o.common.threads, "plan");
-  const EigenResult& exact = reference.result;
+  ExactReference reference = solve_exact_reference(P, task, o.common.threads, "plan");
   const PerronSolver exact_solver = reference.solver;
+  EigenOptions reference_options;
+  reference_options.tolerance = 1e-12;  // that of solve_exact_reference
+  const FullSolution solution =
+      complete_solution(balance_mode, exact_solver, std::move(reference.result), P, task,
+                        reference_options, /*certificate_tolerance=*/1e-10, o.common.threads);
+  if (solution.v.size() != P.rows())
+    throw std::runtime_error("the balanced reference solve produced no value: " + solution.message);
+  if (solution.status != EigenStatus::converged)
+    std::cerr << "dwplan plan: warning: balanced reference: " << to_string(solution.status) << ": "
+              << solution.message << "\n";
+  const EigenResult& exact = solution.plain;
+  const double exact_lambda = solution.lambda;
+  const Eigen::VectorXd exact_z = reference_desirability(solution);
 
   o.planner.threads = o.common.threads;
   o.planner.solver = o.level_solver == "arnoldi" ? LevelSolver::arnoldi : LevelSolver::power;
@@ -124,12 +139,13 @@ void run_plan(PlanCommandOptions o) {
   o.planner.nonpositive_policy = parse_nonpositive_policy(o.nonpositive_policy.c_str());
   const PlanResult plan = plan_multiscale(tree, P, task, o.planner);
   const std::vector<LevelAccuracy> table =
-      plan_accuracy(tree, P, task, plan, exact.lambda, exact.z, o.planner);
+      plan_accuracy(tree, P, task, plan, exact_lambda, exact_z, o.planner);
 
   const OutputDirectory out(o.common.out);
-  write_column(out, "z.csv", "z", exact.z);
-  write_column(out, "v.csv", "v", value_from_desirability(exact.z));
+  const nlohmann::json files =
+      write_value_files(out, solution.v, solution.balanced ? nullptr : &exact.z);
   write_column(out, "q.csv", "q", task.q);
+  nlohmann::json rows = to_json(table);
   std::vector<int> levels = o.write_levels;
   if (levels.empty())
     for (int j = plan.level; j <= plan.coarsest; ++j) levels.push_back(j);
@@ -140,46 +156,62 @@ void run_plan(PlanCommandOptions o) {
     const FlooredDesirability fz =
         apply_nonpositive_policy(o.planner.nonpositive_policy, P, q_weights, plan.at(j).lambda,
                                  unpack_to_states(tree, j, plan.at(j).w), o.planner.z_floor);
-    write_column(out, "v_hat_" + std::to_string(j) + ".csv", "v_hat", fz.v);
+    const std::string name = "v_hat_" + std::to_string(j) + ".csv";
+    require_finite_values(fz.v, name);
+    write_column(out, name, "v_hat", fz.v);
+    const nlohmann::json certificate =
+        to_json(bellman_certificate(P, task, fz.v, o.common.threads));
+    for (nlohmann::json& row : rows)
+      if (row["level"].get<int>() == j) row["certificate"] = certificate;
   }
 
-  const nlohmann::json refined = o.stationary_share > 0
-                                     ? refine_plan(o, tree, P, task, plan, exact, out)
-                                     : nlohmann::json(nullptr);
-  const nlohmann::json rows = to_json(table);
-  const Eigen::VectorXd v = value_from_desirability(exact.z);
-  nlohmann::json summary = {{"command", "plan"},
-                            {"h", task.h},
-                            {"states", P.rows()},
-                            {"exact",
-                             {{"solver", to_string(exact_solver)},
-                              {"status", to_string(exact.status)},
-                              {"lambda", exact.lambda},
-                              {"average_cost", average_cost(exact.lambda, task.h)},
-                              {"residual", exact.residual},
-                              {"seconds", exact.seconds},
-                              {"v_range", v.maxCoeff() - v.minCoeff()}}},
-                            {"plan",
-                             {{"level", plan.level},
-                              {"coarsest", plan.coarsest},
-                              {"status", to_string(plan.status)},
-                              {"message", plan.message},
-                              {"lambda", plan.lambda},
-                              {"nonpositive_policy", to_string(o.planner.nonpositive_policy)},
-                              {"seconds", plan.seconds},
-                              {"total_matvecs", plan.total_matvecs},
-                              {"total_cold_matvecs", plan.total_cold_matvecs}}},
-                            {"tree_levels", tree.levels()},
-                            {"levels", rows},
-                            {"stationary_refinement", refined},
-                            {"wall_seconds", elapsed_seconds()}};
+  const nlohmann::json refined =
+      o.stationary_share > 0 ? refine_plan(o, tree, P, task, plan, solution.v, exact_lambda, out)
+                             : nlohmann::json(nullptr);
+  const Eigen::VectorXd& v = solution.v;
+  const double exact_residual = solution.balanced && !solution.balancing.rounds.empty()
+                                    ? solution.balancing.rounds.back().residual
+                                    : exact.residual;
+  nlohmann::json summary = {
+      {"command", "plan"},
+      {"h", task.h},
+      {"states", P.rows()},
+      {"exact",
+       {{"solver", to_string(exact_solver)},
+        {"status", to_string(solution.status)},
+        {"lambda", exact_lambda},
+        {"average_cost", average_cost(exact_lambda, task.h)},
+        {"residual", exact_residual},
+        {"seconds", solution.seconds},
+        {"v_range", v.maxCoeff() - v.minCoeff()},
+        {"balanced", solution.balanced},
+        {"rounds", static_cast<std::int64_t>(solution.balancing.rounds.size())},
+        {"balancing", balancing_json(balance_mode, solution)},
+        {"certificate", to_json(solution.certificate)},
+        {"files", files}}},
+      {"plan",
+       {{"level", plan.level},
+        {"coarsest", plan.coarsest},
+        {"status", to_string(plan.status)},
+        {"message", plan.message},
+        {"lambda", plan.lambda},
+        {"nonpositive_policy", to_string(o.planner.nonpositive_policy)},
+        {"seconds", plan.seconds},
+        {"total_matvecs", plan.total_matvecs},
+        {"total_cold_matvecs", plan.total_cold_matvecs}}},
+      {"tree_levels", tree.levels()},
+      {"levels", rows},
+      {"stationary_refinement", refined},
+      {"wall_seconds", elapsed_seconds()}};
   out.write_text("summary.json", summary.dump(2) + "\n");
 
   if (!o.common.quiet) {
     std::cout << "plan: " << P.rows() << " states, exact lambda " << std::setprecision(12)
-              << exact.lambda << " (" << to_string(exact_solver) << ", residual "
-              << std::setprecision(3) << exact.residual << ", " << exact.seconds << " s), v range "
-              << v.maxCoeff() - v.minCoeff() << "\n";
+              << exact_lambda << " (" << to_string(exact_solver)
+              << (solution.balanced ? ", balanced" : "") << ", residual " << std::setprecision(3)
+              << exact_residual << ", " << solution.seconds << " s), v range "
+              << v.maxCoeff() - v.minCoeff() << ", certificate max |r| "
+              << solution.certificate.max_abs << "\n";
     std::cout << " level    dim   rms v err   max v err   lambda err     mean KL  nonpos"
                  "  method  warm it  cold it\n";
     for (const LevelAccuracy& a : table) {
@@ -194,8 +226,8 @@ void run_plan(PlanCommandOptions o) {
                 << refined["states"].get<std::int64_t>() << " states, lambda err "
                 << refined["lambda_error"].get<double>() << ", rms v err "
                 << refined["rms_v_error"].get<double>() << " (v_hat_refined.csv)\n";
-    std::cout << "  wrote " << o.common.out
-              << "/{z.csv, v.csv, q.csv, v_hat_<j>.csv, summary.json}\n";
+    std::cout << "  wrote " << o.common.out << (files["z"].is_null() ? "/{" : "/{z.csv, ")
+              << "v.csv, log_z.csv, q.csv, v_hat_<j>.csv, summary.json}\n";
   }
 }
 
@@ -206,11 +238,10 @@ void add_plan_command(CLI::App& app) {
   CLI::App* command = app.add_subcommand(
       "plan", "Solve a task by multiscale global planning (phase iii, Algorithm 2)");
   add_common_options(*command, options->common);
-  add_chain_source_options(*command, options->source, /*allow_saved=*/true);
+  add_problem_options(*command, options->problem);
   command->add_option("--tree", options->tree_file,
                       "A saved orthonormal tree (dwplan tree --basis orthonormal) of this chain");
-  command->add_option("--task", options->task_file,
-                      "Task JSON: cost regions or one q per state (default: the fractal goal)");
+  add_balanced_option(*command, options->balanced);
   command->add_option("--eps", options->tree.precision, "Tree QR precision epsilon")
       ->capture_default_str();
   command->add_option("--engine", options->engine, "Tree QR engine: gram-schmidt or spqr")

@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "blas_context.hpp"  // records the loaded BLAS in the context
 #include "dwplan/chain/dynamics.hpp"
 #include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/planning/balanced_solve.hpp"

@@ -19,6 +19,7 @@
 #include <memory>
 #include <string>
 
+#include "blas_context.hpp"  // records the loaded BLAS in the context
 #include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/world/fractal_world.hpp"
 

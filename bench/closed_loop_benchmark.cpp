@@ -36,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "blas_context.hpp"  // records the loaded BLAS in the context
 #include "dwplan/control/closed_loop.hpp"
 #include "dwplan/local/local_planner.hpp"
 #include "dwplan/planning/multiscale_planner.hpp"

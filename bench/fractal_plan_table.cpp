@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "blas_context.hpp"  // records the loaded BLAS in the context
 #include "dwplan/planning/multiscale_planner.hpp"
 #include "dwplan/planning/planning_metrics.hpp"
 #include "planning_fixture.hpp"
@@ -37,6 +38,7 @@ int main(int argc, char** argv) {
         " v range %.4g\n",
         to_string(ref.status), ref.lambda, ref.residual, static_cast<long long>(ref.iterations),
         static_cast<long long>(ref.factorizations), ref.seconds, v.maxCoeff() - v.minCoeff());
+    std::printf("blas: %s\n", bench::blas_context().c_str());
     PlannerOptions po;
     po.level = 0;
     po.dense_max_size = dense_max;

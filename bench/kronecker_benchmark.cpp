@@ -65,6 +65,7 @@
 #include <string>
 #include <vector>
 
+#include "blas_context.hpp"  // records the loaded BLAS in the context
 #include "dwplan/error.hpp"
 #include "dwplan/planning/desirability_policy.hpp"
 #include "dwplan/planning/perron_solvers.hpp"

@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "blas_context.hpp"  // records the loaded BLAS in the context
 #include "dwplan/chain/dynamics.hpp"
 #include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/error.hpp"

@@ -12,6 +12,7 @@
 #include <map>
 #include <memory>
 
+#include "blas_context.hpp"  // records the loaded BLAS in the context
 #include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/tree/localized_tree.hpp"
 #include "dwplan/world/fractal_world.hpp"

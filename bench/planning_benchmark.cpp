@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "blas_context.hpp"  // records the loaded BLAS in the context
 #include "dwplan/planning/multiscale_planner.hpp"
 #include "dwplan/planning/planning_metrics.hpp"
 #include "planning_fixture.hpp"

@@ -12,6 +12,7 @@
 #include <random>
 #include <vector>
 
+#include "blas_context.hpp"  // records the loaded BLAS in the context
 #include "dwplan/world/fractal_world.hpp"
 
 namespace {

@@ -30,7 +30,7 @@ endfunction()
 # --help works on the tool and on every subcommand.
 run_dwplan(0 out err --help)
 expect_contains("${out}" "chain" "dwplan --help")
-foreach(sub chain tree plan)
+foreach(sub chain tree plan solve)
   run_dwplan(0 out err ${sub} --help)
   expect_contains("${out}" "--out" "dwplan ${sub} --help")
   expect_contains("${out}" "--threads" "dwplan ${sub} --help")
@@ -152,6 +152,92 @@ if(rms0 GREATER 1e-6)
   message(FATAL_ERROR "plan: level-0 RMS v error ${rms0} should be ~0")
 endif()
 
+# plan also writes log z and the log-form Bellman certificate of the reference and of every written
+# level (auto balancing does not trigger on this chain: v range 3.9).
+expect_files(${WORK}/plan log_z.csv)
+string(JSON plan_balanced GET "${plan_summary}" exact balanced)
+string(JSON plan_cert GET "${plan_summary}" exact certificate max_abs)
+string(JSON plan_level_cert GET "${plan_summary}" levels 0 certificate max_abs)
+if(NOT plan_balanced STREQUAL "OFF" OR plan_cert GREATER 1e-9 OR plan_level_cert GREATER 1e-6)
+  message(FATAL_ERROR "plan: balanced ${plan_balanced}, reference certificate ${plan_cert}, "
+                      "level-0 certificate ${plan_level_cert}")
+endif()
+
+# dwplan solve (the full-resolution baseline, no tree): every solver converges on the small chain
+# and writes finite values, the certificate and the BLAS it ran on.
+function(expect_finite_column file)
+  file(READ ${file} text)
+  string(TOLOWER "${text}" text)
+  if(text MATCHES "nan|inf")
+    message(FATAL_ERROR "${file} holds a NaN or Inf")
+  endif()
+endfunction()
+foreach(solver power arnoldi arpack lanczos shift-invert)
+  run_dwplan(0 out err solve --chain ${WORK}/small --depth 1 --samples-per-room 60
+             --solver ${solver} --out ${WORK}/solve_${solver})
+  expect_files(${WORK}/solve_${solver} v.csv log_z.csv z.csv summary.json)
+  expect_finite_column(${WORK}/solve_${solver}/v.csv)
+  expect_finite_column(${WORK}/solve_${solver}/log_z.csv)
+  file(READ ${WORK}/solve_${solver}/summary.json solve_summary)
+  string(JSON solve_status GET "${solve_summary}" status)
+  string(JSON solve_residual GET "${solve_summary}" residual)
+  string(JSON solve_balanced GET "${solve_summary}" balanced)
+  string(JSON solve_range GET "${solve_summary}" v_range)
+  string(JSON solve_cert GET "${solve_summary}" certificate max_abs)
+  string(JSON solve_matvecs GET "${solve_summary}" matvecs)
+  string(JSON solve_blas GET "${solve_summary}" blas name)
+  if(NOT solve_status STREQUAL "converged" OR solve_residual GREATER 1e-10
+     OR NOT solve_balanced STREQUAL "OFF" OR solve_range LESS 1 OR solve_range GREATER 10
+     OR solve_cert GREATER 1e-6 OR solve_matvecs LESS 1 OR solve_blas STREQUAL "")
+    message(FATAL_ERROR "solve --solver ${solver}: status ${solve_status}, residual "
+                        "${solve_residual}, balanced ${solve_balanced}, v range ${solve_range}, "
+                        "certificate ${solve_cert}, ${solve_matvecs} mat-vecs, BLAS '${solve_blas}'")
+  endif()
+  if(EXISTS ${WORK}/solve_${solver}/tree.dwt)
+    message(FATAL_ERROR "solve wrote a tree")
+  endif()
+endforeach()
+# A task whose v spans more than double resolves (cost 400 outside the goal disk: plain v range
+# 48.7 with certificate 2.3, balanced 74.5 certified to 6e-11, measured): --balanced on
+# certifies it, off does not, and auto balances it too.
+file(WRITE ${WORK}/steep_task.json "{\"regions\": [{\"type\": \"disk\", \"center\": [2.55, 1.45], \"radius\": 0.3, \"cost\": 0}], \"default_cost\": 400}")
+foreach(mode on off auto)
+  run_dwplan(0 out err solve --chain ${WORK}/small --depth 1 --samples-per-room 60
+             --task ${WORK}/steep_task.json --balanced ${mode} --out ${WORK}/solve_steep_${mode})
+  expect_files(${WORK}/solve_steep_${mode} v.csv log_z.csv z.csv summary.json)
+  expect_finite_column(${WORK}/solve_steep_${mode}/v.csv)
+  file(READ ${WORK}/solve_steep_${mode}/summary.json steep_summary)
+  string(JSON steep_balanced_${mode} GET "${steep_summary}" balanced)
+  string(JSON steep_rounds_${mode} GET "${steep_summary}" rounds)
+  string(JSON steep_status_${mode} GET "${steep_summary}" status)
+  string(JSON steep_cert_${mode} GET "${steep_summary}" certificate max_abs)
+  string(JSON steep_range_${mode} GET "${steep_summary}" v_range)
+endforeach()
+if(NOT steep_balanced_on STREQUAL "ON" OR NOT steep_status_on STREQUAL "converged"
+   OR steep_rounds_on LESS 2 OR steep_cert_on GREATER 1e-10 OR steep_range_on LESS 60
+   OR NOT steep_balanced_off STREQUAL "OFF" OR steep_cert_off LESS 1e-3
+   OR steep_range_off GREATER 60 OR NOT steep_balanced_auto STREQUAL "ON"
+   OR steep_cert_auto GREATER 1e-10)
+  message(FATAL_ERROR "solve --balanced on/off/auto on a steep task: balanced ${steep_balanced_on}/"
+                      "${steep_balanced_off}/${steep_balanced_auto}, certificate ${steep_cert_on}/"
+                      "${steep_cert_off}/${steep_cert_auto}, v range ${steep_range_on}/"
+                      "${steep_range_off}/${steep_range_auto}, status ${steep_status_on}")
+endif()
+# Bad --solver / --balanced values are refused by name with status 2, before any output.
+run_dwplan(2 out err solve --chain ${WORK}/small --solver eigs --out ${WORK}/solve_bad1)
+expect_contains("${err}" "--solver eigs" "solve --solver eigs")
+run_dwplan(2 out err solve --chain ${WORK}/small --balanced maybe --out ${WORK}/solve_bad2)
+expect_contains("${err}" "--balanced maybe" "solve --balanced maybe")
+run_dwplan(2 out err plan --chain ${WORK}/small --tree ${WORK}/tree/tree.dwt --balanced yes
+           --out ${WORK}/plan_bad_balanced)
+expect_contains("${err}" "--balanced yes" "plan --balanced yes")
+foreach(bad solve_bad1 solve_bad2 plan_bad_balanced)
+  if(EXISTS ${WORK}/${bad}/summary.json)
+    message(FATAL_ERROR "a refused run (${bad}) left summary.json")
+  endif()
+endforeach()
+message(STATUS "solve cli tests passed")
+
 # A tree of another chain is refused, naming the fingerprints.
 run_dwplan(0 out err chain --world fractal --depth 1 --samples-per-room 60 --seed 2
            --out ${WORK}/other)
@@ -244,6 +330,100 @@ if(EXISTS ${WORK}/fractal_bad1/summary.json OR EXISTS ${WORK}/fractal_bad2/summa
    OR EXISTS ${WORK}/fractal_bad3/summary.json)
   message(FATAL_ERROR "a refused fractal run left summary.json")
 endif()
+
+# --- `dwplan fractal` at scale (issues 14 and 15): the localized tree and the balanced reference,
+# at depth 1 so that it runs in seconds. basis localized: the Galerkin planner (balanced, since
+# the reference is) plans at the room level and drives the "global level l" policy; the local
+# planner takes the orthonormal tree only, so local planning and global + local are skipped by
+# name; balanced on: the certified v drives "full resolution", the plain solve's z its own policy.
+run_dwplan(0 out err fractal --depth 1 --runs 4 --strict-noise-scale 0 --quiet --basis localized
+           --balanced on --save-tree ${WORK}/fractal_scale.dwt --out ${WORK}/fractal_scale)
+expect_files(${WORK}/fractal_scale summary.json values.csv world.png values.png trajectories.png)
+if(EXISTS ${WORK}/fractal_scale/levels.png OR EXISTS ${WORK}/fractal_scale/local_planning.png)
+  message(FATAL_ERROR "fractal --basis localized drew the figures of the skipped planners")
+endif()
+file(READ ${WORK}/fractal_scale/summary.json scale_summary)
+string(JSON scale_basis GET "${scale_summary}" tree basis)
+string(JSON scale_certified GET "${scale_summary}" exact certified)
+string(JSON scale_room_level GET "${scale_summary}" tree room_level)
+string(JSON scale_level GET "${scale_summary}" global_plan level)
+string(JSON scale_balanced GET "${scale_summary}" global_plan balanced)
+string(JSON scale_lambda_error GET "${scale_summary}" global_plan lambda_relative_error)
+string(JSON scale_rms GET "${scale_summary}" global_plan rms_v_error_share_of_range)
+string(JSON scale_route_rms GET "${scale_summary}" global_plan route_rms_v_error)
+string(JSON scale_build GET "${scale_summary}" global_plan operators_build_seconds)
+string(JSON scale_solve GET "${scale_summary}" global_plan times solve_seconds)
+string(JSON scale_loop_local GET "${scale_summary}" closed_loop "global + local" skipped)
+string(JSON scale_local GET "${scale_summary}" local_planning skipped)
+if(NOT scale_basis STREQUAL "localized" OR NOT scale_certified STREQUAL "balanced")
+  message(FATAL_ERROR "fractal --basis localized --balanced on: tree basis ${scale_basis}, "
+                      "certified ${scale_certified} (expected localized, balanced)")
+endif()
+# Finite and plausible: λ̂ within 1 % of λ, the RMS v error below half the v range (the room level
+# has one function per room: it is rough, not wrong), every time recorded.
+if(NOT scale_level EQUAL scale_room_level OR NOT scale_balanced STREQUAL "ON"
+   OR NOT scale_lambda_error LESS 0.01 OR NOT scale_rms LESS 0.5 OR NOT scale_route_rms GREATER_EQUAL 0
+   OR NOT scale_build GREATER_EQUAL 0 OR NOT scale_solve GREATER_EQUAL 0)
+  message(FATAL_ERROR "fractal --basis localized global_plan: level ${scale_level} (room level "
+                      "${scale_room_level}), balanced ${scale_balanced}, lambda error "
+                      "${scale_lambda_error}, RMS share ${scale_rms}, route RMS ${scale_route_rms}, "
+                      "build ${scale_build} s, solve ${scale_solve} s")
+endif()
+expect_contains("${scale_loop_local}" "orthonormal" "fractal --basis localized: global + local")
+expect_contains("${scale_local}" "orthonormal" "fractal --basis localized: local_planning")
+# Both certificates are reported; the balanced one certifies (max |r| ≤ 1e-10 is its stopping
+# rule), and both give the value at the start.
+string(JSON cert_balanced GET "${scale_summary}" exact balanced certificate max_abs_residual)
+string(JSON cert_plain GET "${scale_summary}" exact plain certificate max_abs_residual)
+string(JSON start_balanced GET "${scale_summary}" exact balanced certificate v_at_start)
+string(JSON start_plain GET "${scale_summary}" exact plain certificate v_at_start)
+if(cert_balanced GREATER 1e-10 OR cert_plain LESS 0 OR start_balanced LESS_EQUAL 0
+   OR start_plain LESS_EQUAL 0)
+  message(FATAL_ERROR "fractal certificates: balanced max |r| ${cert_balanced}, plain "
+                      "${cert_plain}, v at the start ${start_balanced} / ${start_plain}")
+endif()
+foreach(policy "full resolution" "full resolution (plain solve)" "global level ${scale_level}")
+  string(JSON runs GET "${scale_summary}" closed_loop "${policy}" runs)
+  string(JSON cost GET "${scale_summary}" closed_loop "${policy}" mean_cost)
+  if(NOT runs EQUAL 4 OR NOT cost GREATER_EQUAL 0)
+    message(FATAL_ERROR "fractal --basis localized closed loop '${policy}': runs ${runs}, "
+                        "mean cost ${cost}")
+  endif()
+endforeach()
+# values.csv holds the certified v, log z and the global plan's v̂, never 0/Inf/NaN.
+file(STRINGS ${WORK}/fractal_scale/values.csv scale_values)
+list(GET scale_values 0 scale_header)
+if(NOT scale_header STREQUAL "x,y,room,group,q,v,log_z,v_hat_${scale_level}")
+  message(FATAL_ERROR "fractal --basis localized values.csv header: ${scale_header}")
+endif()
+foreach(bad "nan" "inf")
+  string(FIND "${scale_values}" "${bad}" at)
+  if(NOT at EQUAL -1)
+    message(FATAL_ERROR "fractal values.csv holds '${bad}'")
+  endif()
+endforeach()
+# The saved localized tree loads back; with the orthonormal basis it is refused by name.
+# An explicit --level replaces the room level on the localized tree.
+run_dwplan(0 out err fractal --depth 1 --runs 2 --strict-noise-scale 0 --quiet --basis localized
+           --level 2 --tree ${WORK}/fractal_scale.dwt --out ${WORK}/fractal_scale_loaded)
+file(READ ${WORK}/fractal_scale_loaded/summary.json scale_loaded)
+string(JSON scale_from GET "${scale_loaded}" tree loaded_from)
+expect_contains("${scale_from}" "fractal_scale.dwt" "fractal --tree with a localized tree")
+string(JSON scale_given GET "${scale_loaded}" global_plan level)
+string(JSON scale_given_rule GET "${scale_loaded}" global_plan level_rule)
+if(NOT scale_given EQUAL 2)
+  message(FATAL_ERROR "fractal --basis localized --level 2 planned at level ${scale_given}")
+endif()
+expect_contains("${scale_given_rule}" "given" "fractal --basis localized --level 2")
+run_dwplan(2 out err fractal --depth 1 --runs 2 --quiet --basis orthonormal
+           --tree ${WORK}/fractal_scale.dwt --out ${WORK}/fractal_scale_bad1)
+expect_contains("${err}" "holds a localized tree" "fractal --basis orthonormal, localized file")
+run_dwplan(2 out err fractal --depth 1 --basis wavelets --out ${WORK}/fractal_scale_bad2)
+expect_contains("${err}" "basis = 'wavelets'" "fractal --basis not a basis")
+run_dwplan(2 out err fractal --depth 5 --out ${WORK}/fractal_scale_bad3)
+expect_contains("${err}" "[1, 4]" "fractal --depth 5")
+run_dwplan(2 out err fractal --depth 1 --balanced maybe --out ${WORK}/fractal_scale_bad4)
+expect_contains("${err}" "balanced = 'maybe'" "fractal --balanced not a mode")
 message(STATUS "cli tests passed")
 # dwplan fractal --save-tree / --tree: the second run loads the first run's tree and plans the
 # same (bit-identical λ̂ of the global plan); a tree of another ε or chain is refused by name.

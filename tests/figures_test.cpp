@@ -311,6 +311,38 @@ TEST_F(FractalFigures, ErrorBeforeAfterSharesOneScale) {
   EXPECT_THROW(plot_error_before_after(view, before, Eigen::VectorXd(3)), InputError);
 }
 
+// Maps grow with the world and the sample discs shrink with the sampling density, so that
+// walls and rooms stay legible at depth 4 (81 cells across); depths 1–2 keep their sizes.
+TEST_F(FractalFigures, MapsGrowWithTheWorld) {
+  const auto world_at = [](int depth, int samples) {
+    FractalOptions o;
+    o.depth = depth;
+    o.samples_per_room = samples;
+    return make_fractal_world(o);
+  };
+  const auto sample_disc = [](const plot::Figure& f) {
+    for (const plot::Layer& l : f.panels[0].layers())
+      if (l.kind == plot::Layer::Kind::points && l.label.empty() && l.x.size() > 1) return l.size;
+    return -1.0;
+  };
+  const WorldView v2 = make_world_view(world_at(2, 100));
+  EXPECT_EQ(v2.figure_scale, 1.0);
+  EXPECT_EQ(plot_world(v2).width, 760);
+  EXPECT_EQ(sample_disc(plot_world(v2)), 3.0);
+  const FractalWorld w4 = world_at(4, 100);
+  const WorldView v4 = make_world_view(w4);
+  EXPECT_GT(v4.figure_scale, 2.0);  // 81 cells at >= 20 px each
+  const plot::Figure f4 = plot_world(v4);
+  EXPECT_GE(f4.width, 81 * 20);
+  // 0.8 of the sample spacing (0.09 at 100 samples per room): below 3 px, above 0.5 px.
+  const double disc = sample_disc(f4);
+  EXPECT_LT(disc, 3.0);
+  EXPECT_GT(disc, 0.5);
+  expect_png(f4, "world_depth4");
+  EXPECT_EQ(plot_state_map(v4, distance_to_goal(w4), "d", "d").width,
+            static_cast<int>(std::lround(800 * v4.figure_scale)));
+}
+
 TEST_F(FractalFigures, Trajectories) {
   std::mt19937_64 rng(7);
   std::normal_distribution<double> step(0, 0.05);
@@ -397,7 +429,7 @@ TEST(FractalConfig, RejectsOutOfRangeWithKeyValueAndBound) {
   };
   for (const Case& c :
        std::vector<Case>{{R"({"h": -1})", "h", "-1", "(0, 1]"},
-                         {R"({"depth": 9})", "depth", "9", "[1, 3]"},
+                         {R"({"depth": 9})", "depth", "9", "[1, 4]"},
                          {R"({"level": 41})", "level", "41", "[0, 40]"},
                          {R"({"runs": 0})", "runs", "0", "[1, 100000]"},
                          {R"({"eps": 0.7})", "eps", "0.7", "0.5"},

@@ -1,0 +1,187 @@
+// `dwplan solve`: the full-resolution baseline as a command of its own (issue 15) — the task's
+// Perron eigenpair λ z = Q P z (eq. lin_Bellman2) by one named solver, balanced when its values
+// span more than double precision resolves (issue 14). Never builds or loads a wavelet tree.
+// Writes DIR/v.csv, DIR/log_z.csv, DIR/z.csv (by the rule of value_output.hpp) and
+// DIR/summary.json (last): λ, residual, status, iterations, mat-vecs, seconds, the balancing
+// rounds, the log-form Bellman certificate of v, the v range and the BLAS the run loaded.
+#include <chrono>
+#include <cmath>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "balanced_reference.hpp"
+#include "blas_library.hpp"
+#include "chain_source.hpp"
+#include "cli_common.hpp"
+#include "dwplan/error.hpp"
+#include "dwplan/io/atomic_output.hpp"
+#include "dwplan/planning/linear_operator.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
+#include "problem_options.hpp"
+#include "value_output.hpp"
+
+namespace dwplan::cli {
+namespace {
+
+struct SolveCommandOptions {
+  CommonOptions common;
+  ProblemOptions problem;
+  std::string solver = "shift-invert";
+  double tolerance = 1e-10;
+  int max_iterations = EigenOptions{}.max_iterations;
+  std::string balanced = "auto";
+  double certificate_tolerance = 1e-10;
+};
+
+// The CLI's solver names (those of the issue and of SciPy/MATLAB users) to PerronSolver.
+PerronSolver parse_solver(const std::string& name) {
+  if (name == "power") return PerronSolver::power;
+  if (name == "arnoldi") return PerronSolver::arnoldi_spectra;
+  if (name == "arpack") return PerronSolver::arnoldi_arpack;
+  if (name == "lanczos") return PerronSolver::lanczos;
+  if (name == "shift-invert") return PerronSolver::shift_invert;
+  DWPLAN_REQUIRE(
+      false, "--solver " << name << ": expected power, arnoldi, arpack, lanczos or shift-invert");
+  return PerronSolver::power;  // unreachable
+}
+
+nlohmann::json blas_json(const BlasLibrary& b) {
+  return {{"name", b.name},
+          {"config", b.config},
+          {"threads", b.threads},
+          {"libraries", b.libraries},
+          {"description", b.describe()}};
+}
+
+void run_solve(const SolveCommandOptions& o) {
+  // Every option is checked before any work (a refused run writes nothing).
+  const PerronSolver solver = parse_solver(o.solver);
+  const BalanceMode mode = parse_balance_mode(o.balanced);
+  DWPLAN_REQUIRE(o.tolerance > 0 && std::isfinite(o.tolerance),
+                 "--tolerance = " << o.tolerance << " must be > 0");
+  DWPLAN_REQUIRE(o.max_iterations >= 1,
+                 "--max-iterations = " << o.max_iterations << " must be >= 1");
+  DWPLAN_REQUIRE(o.certificate_tolerance > 0 && std::isfinite(o.certificate_tolerance),
+                 "--certificate-tolerance = " << o.certificate_tolerance << " must be > 0");
+
+  const auto chain_start = std::chrono::steady_clock::now();
+  const ChainSource source = load_chain_source(o.problem.source, o.common.threads);
+  const TransitionMatrix& P = source.chain.P;
+  const Task task = make_task(o.problem, source);
+  const double chain_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - chain_start).count();
+
+  EigenOptions eigen;
+  eigen.tolerance = o.tolerance;
+  eigen.max_iterations = o.max_iterations;
+  eigen.validate(P.rows());
+  const Eigen::VectorXd weights = task.weights();  // QPOperator keeps a reference
+  const QPOperator qp(P, weights, o.common.threads);
+  EigenResult plain = solve_perron(solver, qp, eigen);
+  const FullSolution s = complete_solution(mode, solver, std::move(plain), P, task, eigen,
+                                           o.certificate_tolerance, o.common.threads);
+  if (s.v.size() == 0)
+    throw std::runtime_error(std::string("solver ") + to_string(solver) + ": " +
+                             to_string(s.status) + ": " + s.message +
+                             " (no positive vector, nothing written)");
+
+  const OutputDirectory out(o.common.out);
+  const nlohmann::json files = write_value_files(out, s.v, s.balanced ? nullptr : &s.plain.z);
+  const BlasLibrary blas = loaded_blas();
+  const EigenResult& p = s.plain;
+  const double v_range = s.v.maxCoeff() - s.v.minCoeff();
+  std::int64_t iterations = p.iterations;
+  for (const BalancedRound& r : s.balancing.rounds) iterations += r.iterations;
+  const nlohmann::json summary = {
+      {"command", "solve"},
+      {"states", P.rows()},
+      {"nnz", P.nonZeros()},
+      {"h", task.h},
+      {"solver", to_string(solver)},
+      {"tolerance", o.tolerance},
+      {"max_iterations", o.max_iterations},
+      {"threads", o.common.threads},
+      {"status", to_string(s.status)},
+      {"message", s.message},
+      {"lambda", s.lambda},
+      {"average_cost", average_cost(s.lambda, task.h)},
+      // Of the last eigensolve: the plain one on Q P, or the last balanced round's on B.
+      {"residual",
+       s.balanced && !s.balancing.rounds.empty() ? s.balancing.rounds.back().residual : p.residual},
+      {"iterations", iterations},
+      {"matvecs", p.matvecs},  // the plain solve's; balanced rounds count iterations only
+      {"seconds", s.seconds},
+      {"balanced", s.balanced},
+      {"rounds", static_cast<std::int64_t>(s.balancing.rounds.size())},
+      {"plain",
+       {{"status", to_string(p.status)},
+        {"message", p.message},
+        {"lambda", p.lambda},
+        {"residual", p.residual},
+        {"iterations", p.iterations},
+        {"matvecs", p.matvecs},
+        {"factorizations", p.factorizations},
+        {"nonpositive", p.nonpositive},
+        {"seconds", p.seconds}}},
+      {"balancing", balancing_json(mode, s)},
+      {"certificate", to_json(s.certificate)},
+      {"v_range", v_range},
+      {"v_max", s.v.maxCoeff()},
+      {"files", files},
+      {"blas", blas_json(blas)},
+      {"chain_seconds", chain_seconds},
+      {"wall_seconds", elapsed_seconds()}};
+  out.write_text("summary.json", summary.dump(2) + "\n");
+
+  if (!s.plain.ok() || s.status != EigenStatus::converged)
+    std::cerr << "dwplan solve: warning: " << to_string(s.status) << ": " << s.message << "\n";
+  if (!o.common.quiet) {
+    std::cout << "solve: " << P.rows() << " states, " << to_string(solver) << ": "
+              << to_string(p.status) << ", lambda " << std::setprecision(12) << p.lambda
+              << std::setprecision(3) << ", residual " << p.residual << ", " << p.iterations
+              << " iterations, " << p.matvecs << " mat-vecs, " << p.seconds << " s\n";
+    if (s.balanced)
+      std::cout << "  balanced (" << to_string(s.balanced_solver)
+                << "): " << s.balancing.rounds.size() << " rounds, " << to_string(s.status)
+                << ", lambda " << std::setprecision(12) << s.lambda << std::setprecision(3) << ", "
+                << s.balancing.seconds << " s\n";
+    std::cout << "  certificate max |r| " << s.certificate.max_abs << " (rms " << s.certificate.rms
+              << "), v range " << v_range << "\n";
+    std::cout << "  BLAS: " << blas.describe() << "\n";
+    std::cout << "  wrote " << o.common.out << "/{v.csv, log_z.csv"
+              << (files["z"].is_null() ? "" : ", z.csv") << ", summary.json}\n";
+  }
+}
+
+}  // namespace
+
+void add_solve_command(CLI::App& app) {
+  auto options = std::make_shared<SolveCommandOptions>();
+  CLI::App* command = app.add_subcommand(
+      "solve", "Solve a task at full resolution by one eigensolver (the baseline; no tree)");
+  add_common_options(*command, options->common);
+  add_problem_options(*command, options->problem);
+  command
+      ->add_option("--solver", options->solver,
+                   "power, arnoldi (Spectra), arpack, lanczos (reversible chains) or shift-invert")
+      ->capture_default_str();
+  command
+      ->add_option("--tolerance", options->tolerance,
+                   "Residual tolerance |QPz - lambda z| / |z| of every eigensolve")
+      ->capture_default_str();
+  command
+      ->add_option("--max-iterations", options->max_iterations,
+                   "Iteration budget in the solver's unit (power steps, restarts, solves)")
+      ->capture_default_str();
+  add_balanced_option(*command, options->balanced);
+  command
+      ->add_option("--certificate-tolerance", options->certificate_tolerance,
+                   "Balanced rounds stop when the log-form Bellman residual max |r| is this small")
+      ->capture_default_str();
+  command->callback([options] { run_solve(*options); });
+}
+
+}  // namespace dwplan::cli
