@@ -22,6 +22,12 @@ dwplan_add_benchmark(fractal_plan_table SOURCES fractal_plan_table.cpp
 dwplan_add_benchmark(balanced_solve_benchmark SOURCES balanced_solve_benchmark.cpp
   LIBS dwplan_planning dwplan_chain dwplan_world)
 
+# Multiscale planning (the Galerkin planner on the localized tree, rooms and 4 bases per room) vs
+# every full-resolution solver, 10 tasks per fractal world, depths from DWPLAN_BENCH_DEPTHS
+# (issue 15, "Speed against full resolution"; per-task table in $DWPLAN_BENCH_TABLE).
+dwplan_add_benchmark(scale_benchmark SOURCES scale_benchmark.cpp
+  LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world nlohmann_json::nlohmann_json)
+
 dwplan_add_benchmark(tree_benchmark SOURCES tree_benchmark.cpp LIBS dwplan_tree)
 dwplan_add_benchmark(localized_tree_benchmark SOURCES localized_tree_benchmark.cpp
   LIBS dwplan_tree dwplan_world)
