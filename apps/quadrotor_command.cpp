@@ -21,6 +21,10 @@
 //             (59–61 %) gave 50 / 25; adding the goal region to F makes λ̂_4 (10–12 % below λ)
 //             smaller than the Perron root of Q_F P_FF, after which the completion is no
 //             longer positive and the runs fail (0 / 0).
+//             --basis localized: levels l > 0 on localized axis trees (LocalizedTree of each
+//             axis chain, default options, the axis states as coordinates) with the Galerkin
+//             pencil (plan_kronecker_galerkin, kronecker_galerkin_planner.hpp); level 0 is the
+//             same full-resolution solve for both bases.
 //   control   per task and level, --runs seeded closed-loop runs of the 12-D quadrotor under
 //             the receding-horizon outer loop (quadrotor_outer_loop.hpp)
 //   figures   DIR/task<T>_level<L>.png (Fig. 7; quadrotor_figures.hpp)
@@ -41,10 +45,12 @@
 #include "dwplan/planning/desirability_policy.hpp"
 #include "dwplan/planning/task.hpp"
 #include "dwplan/quadrotor/kronecker_completion.hpp"
+#include "dwplan/quadrotor/kronecker_galerkin_planner.hpp"
 #include "dwplan/quadrotor/kronecker_planner.hpp"
 #include "dwplan/quadrotor/quadrotor_outer_loop.hpp"
 #include "dwplan/quadrotor/quadrotor_tasks.hpp"
 #include "dwplan/quadrotor/reduced_quadrotor.hpp"
+#include "dwplan/tree/localized_tree.hpp"
 #include "plot/plot.hpp"
 #include "progress.hpp"
 #include "quadrotor_figures.hpp"
@@ -63,6 +69,8 @@ struct QuadrotorConfig {
   std::string format = "png";
   std::string nonpositive = "bellman_completion";
   double refine_below = 0.1;  // level > 0: re-solve ẑ_l < refine_below · max ẑ_l (0 = off)
+  std::string basis = "orthonormal";  // levels > 0: "orthonormal" or "localized" axis trees
+  double localized_precision = LocalizedTreeOptions().precision;  // --basis localized: ε
 
   void validate() const {
     DWPLAN_REQUIRE(runs >= 1, "--runs = " << runs << " must be >= 1");
@@ -73,6 +81,11 @@ struct QuadrotorConfig {
     costs.validate();
     plot::parse_image_format(format);
     parse_nonpositive_policy(nonpositive.c_str());
+    DWPLAN_REQUIRE(basis == "orthonormal" || basis == "localized",
+                   "--basis = " << basis << " must be orthonormal or localized");
+    LocalizedTreeOptions lo;
+    lo.precision = localized_precision;
+    lo.validate();
     DWPLAN_REQUIRE(std::isfinite(refine_below) && refine_below >= 0 && refine_below < 1,
                    "--refine-below = " << refine_below << " must be in [0, 1)");
     loop.validate(ReducedAxisOptions::default_chain().h);  // before the long stages
@@ -104,6 +117,7 @@ struct QuadrotorRunState {
   nlohmann::json timings = nlohmann::json::object();
   ReducedAxisOptions axis_options;
   ReducedAxis x_axis, y_axis;
+  LocalizedTree x_localized, y_localized;  // --basis localized only
   std::unique_ptr<QuadrotorOuterLoop> loop;
   std::vector<TaskOutcome> tasks;
   std::vector<std::string> figures;
@@ -120,7 +134,16 @@ void build_axes(QuadrotorRunState& run) {
   run.axis_options.tree.threads = run.common.threads;
   run.x_axis = build_reduced_axis(QuadrotorAxis::x, run.axis_options);
   run.y_axis = build_reduced_axis(QuadrotorAxis::y, run.axis_options);
-  const int levels = std::min(run.x_axis.tree.levels(), run.y_axis.tree.levels());
+  int levels = std::min(run.x_axis.tree.levels(), run.y_axis.tree.levels());
+  if (run.config.basis == "localized") {
+    LocalizedTreeOptions lo;
+    lo.precision = run.config.localized_precision;
+    lo.threads = run.common.threads;
+    const Eigen::MatrixXd cx = run.x_axis.chain.states, cy = run.y_axis.chain.states;
+    run.x_localized = LocalizedTree::build(run.x_axis.chain.P, lo, &cx);
+    run.y_localized = LocalizedTree::build(run.y_axis.chain.P, lo, &cy);
+    levels = std::min(run.x_localized.levels(), run.y_localized.levels());
+  }
   for (int l : run.config.levels)
     DWPLAN_REQUIRE(l <= levels,
                    "--levels: " << l << " is out of range: the trees have levels 0 … " << levels);
@@ -131,7 +154,27 @@ void build_axes(QuadrotorRunState& run) {
 
 // Level 0: full resolution (Arnoldi on Q (P̄ ⊗ P̃)); level l ≥ 1: Algorithm 2 from the coarsest
 // common level down to l.
+std::vector<LocalizedKroneckerSubspace> localized_subspaces(const QuadrotorRunState& run) {
+  return {{run.x_axis.chain.P, run.x_localized}, {run.y_axis.chain.P, run.y_localized}};
+}
+
+bool localized_level(const QuadrotorRunState& run, int level) {
+  return level > 0 && run.config.basis == "localized";
+}
+
+std::int64_t level_bases(const QuadrotorRunState& run, int level) {
+  if (run.config.basis == "localized")
+    return static_cast<std::int64_t>(run.x_localized.dim(level)) * run.y_localized.dim(level);
+  return static_cast<std::int64_t>(run.x_axis.tree.dim(level)) * run.y_axis.tree.dim(level);
+}
+
 PlanResult plan_level(const QuadrotorRunState& run, const Task& task, int level) {
+  if (localized_level(run, level)) {
+    KroneckerGalerkinOptions go;
+    go.level = level;
+    go.threads = run.common.threads;
+    return plan_kronecker_galerkin(localized_subspaces(run), task, go);
+  }
   KroneckerPlannerOptions po;
   po.level = level;
   po.threads = run.common.threads;
@@ -154,7 +197,7 @@ void plan_tasks(QuadrotorRunState& run) {
       LevelOutcome l;
       l.level = level;
       l.plan = plan_level(run, t.task.task, level);
-      l.bases = static_cast<std::int64_t>(run.x_axis.tree.dim(level)) * run.y_axis.tree.dim(level);
+      l.bases = level_bases(run, level);
       l.z = l.plan.z;
       l.nonpositive = l.plan.nonpositive;
       l.floored = l.plan.floored;
@@ -165,9 +208,10 @@ void plan_tasks(QuadrotorRunState& run) {
         // --refine-below r > 0, every entry below r · max ẑ_l — re-solved from the linear
         // Bellman equation with the others fixed, matrix-free on P̄ ⊗ P̃
         // (kronecker_completion.hpp; the header of this file says why r = 0.1).
-        const Eigen::VectorXd raw =
-            kronecker_apply(kronecker_basis(run.x_axis.tree, run.y_axis.tree, level),
-                            l.plan.levels.front().w, run.common.threads);
+        const Eigen::VectorXd raw = kronecker_apply(
+            localized_level(run, level) ? kronecker_localized_basis(localized_subspaces(run), level)
+                                        : kronecker_basis(run.x_axis.tree, run.y_axis.tree, level),
+            l.plan.levels.front().w, run.common.threads);
         KroneckerCompletionOptions co;
         co.z_floor = KroneckerPlannerOptions().z_floor;
         co.threads = run.common.threads;
@@ -325,8 +369,10 @@ nlohmann::json summary_json(const QuadrotorRunState& run) {
         {"levels", levels}};
   }
   nlohmann::json dims = nlohmann::json::array();
-  for (int j = 0; j <= std::min(run.x_axis.tree.levels(), run.y_axis.tree.levels()); ++j)
-    dims.push_back(static_cast<std::int64_t>(run.x_axis.tree.dim(j)) * run.y_axis.tree.dim(j));
+  const int common = run.config.basis == "localized"
+                         ? std::min(run.x_localized.levels(), run.y_localized.levels())
+                         : std::min(run.x_axis.tree.levels(), run.y_axis.tree.levels());
+  for (int j = 0; j <= common; ++j) dims.push_back(level_bases(run, j));
   const ReducedAxisOptions& a = run.axis_options;
   return {{"command", "quadrotor"},
           {"parameters",
@@ -342,6 +388,8 @@ nlohmann::json summary_json(const QuadrotorRunState& run) {
             {"noise_scale", o.noise_scale},
             {"nonpositive_policy", run.config.nonpositive},
             {"refine_below", run.config.refine_below},
+            {"basis", run.config.basis},
+            {"localized_precision", run.config.localized_precision},
             {"sigma_velocity", run.loop->sigma_velocity()},
             {"sim_dt", o.sim.dt}}},
           {"threads", run.common.threads},
@@ -462,6 +510,16 @@ void add_quadrotor_command(CLI::App& app) {
                    "Level l > 0 with bellman_completion: re-solve at full resolution (matrix-free "
                    "Bellman completion) every state whose z_l is below this share of max z_l, "
                    "the rest kept as boundary values; 0 = only the entries below the floor")
+      ->capture_default_str();
+  command
+      ->add_option("--basis", c.basis,
+                   "Bases of the levels l > 0: orthonormal (the axes' diffusion wavelet trees) or "
+                   "localized (localized axis trees, Galerkin pencil)")
+      ->capture_default_str();
+  command
+      ->add_option("--localized-precision", c.localized_precision,
+                   "--basis localized: precision epsilon of the axis trees' interpolative "
+                   "decompositions (LocalizedTreeOptions::precision)")
       ->capture_default_str();
   command->callback([common, config] { run_quadrotor(*common, *config); });
 }

@@ -104,6 +104,11 @@ dwplan_add_test(kronecker_planner_tests
   SOURCES kronecker_planner_test.cpp
   LIBS dwplan_quadrotor)
 
+# The Galerkin pencil on a Kronecker chain with localized axis trees (issue 15).
+dwplan_add_test(kronecker_galerkin_tests
+  SOURCES kronecker_galerkin_test.cpp
+  LIBS dwplan_quadrotor)
+
 # The quadrotor's outer loop on the Kronecker chain and its 12-D closed loop (issue 6).
 dwplan_add_test(quadrotor_loop_tests
   SOURCES quadrotor_closed_loop_test.cpp

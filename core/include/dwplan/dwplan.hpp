@@ -64,6 +64,7 @@
 // quadrotor
 #include "dwplan/quadrotor/kronecker.hpp"
 #include "dwplan/quadrotor/kronecker_completion.hpp"
+#include "dwplan/quadrotor/kronecker_galerkin_planner.hpp"
 #include "dwplan/quadrotor/kronecker_planner.hpp"
 #include "dwplan/quadrotor/quadrotor.hpp"
 #include "dwplan/quadrotor/quadrotor_outer_loop.hpp"
