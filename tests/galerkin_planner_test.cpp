@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "corridor_chain.hpp"
 #include "dwplan/error.hpp"
 #include "dwplan/planning/galerkin_planner.hpp"
 #include "dwplan/planning/planning_metrics.hpp"
@@ -235,60 +236,8 @@ TEST(GalerkinPlanner, BadInputNamesTheField) {
                      "not built");
 }
 
-// The corridor of tests/balanced_solve_test.cpp (copied: 300 states, lazy walk, goal at 0 with
-// q = 0, q = 1 elsewhere, h = 1): the exact values by the backward ratio recurrence, v up to
-// ~470, so z = e^{−v} spans far more than double resolves (e^{−470} ≈ 1e-204).
-struct Corridor {
-  TransitionMatrix P;
-  Task task;
-  double lambda = 0;
-  Eigen::VectorXd v;
-};
-
-Corridor make_corridor(int n) {
-  Corridor c;
-  std::vector<Eigen::Triplet<double>> t;
-  const double third = 1.0 / 3.0;
-  for (int k = 0; k < n; ++k) {
-    double stay = third;
-    if (k > 0)
-      t.emplace_back(k, k - 1, third);
-    else
-      stay += third;
-    if (k < n - 1)
-      t.emplace_back(k, k + 1, third);
-    else
-      stay += third;
-    t.emplace_back(k, k, stay);
-  }
-  c.P.resize(n, n);
-  c.P.setFromTriplets(t.begin(), t.end());
-  c.P.makeCompressed();
-  c.task.h = 1.0;
-  c.task.q = Eigen::VectorXd::Ones(n);
-  c.task.q[0] = 0;
-  const double Q = std::exp(-1.0);
-  auto ratios = [&](double lambda) {
-    std::vector<double> r(n + 1, 1.0);
-    for (int k = n - 1; k >= 1; --k) r[k] = 1.0 / (3 * lambda / Q - 1 - r[k + 1]);
-    return r;
-  };
-  double lo = 2.0 / 3.0, hi = 1.0;
-  for (int it = 0; it < 200 && hi - lo > 0; ++it) {
-    const double mid = 0.5 * (lo + hi);
-    if (mid == lo || mid == hi) break;
-    ((2 + ratios(mid)[1]) / 3 - mid > 0 ? lo : hi) = mid;
-  }
-  c.lambda = 0.5 * (lo + hi);
-  const std::vector<double> r = ratios(c.lambda);
-  c.v.resize(n);
-  double acc = 0;
-  for (int k = 0; k < n; ++k) {
-    if (k > 0) acc -= std::log(r[k]);
-    c.v[k] = acc;
-  }
-  return c;
-}
+using testing::Corridor;
+using testing::make_corridor;
 
 // Balancing (issue 14's multiscale part): on the corridor the plain plan's far values are noise
 // (z below 1e-13 of its maximum is not resolved); the balanced sweep, in the log domain
