@@ -46,3 +46,8 @@ dwplan_add_benchmark(closed_loop_benchmark SOURCES closed_loop_benchmark.cpp
 # L1 difference, wavelets added (tree cached in $DWPLAN_LOCAL_TREE, default /tmp/local_tree.dwt).
 dwplan_add_benchmark(local_planning_benchmark SOURCES local_planning_benchmark.cpp
   LIBS dwplan_local dwplan_planning dwplan_tree dwplan_chain dwplan_world)
+
+# Algorithm 3 on the localized tree (LocalizedLocalPlanner) vs the room-level global plan it
+# refines, depths from DWPLAN_BENCH_DEPTHS (default "3,4"; issue 15).
+dwplan_add_benchmark(localized_local_benchmark SOURCES localized_local_benchmark.cpp
+  LIBS dwplan_local dwplan_planning dwplan_tree dwplan_chain dwplan_world)

@@ -79,6 +79,14 @@ if(DWPLAN_SANITIZE)
   target_compile_definitions(local_tests PRIVATE DWPLAN_SANITIZED_BUILD)
 endif()
 
+# Algorithm 3 on the localized tree with the Galerkin pencil (issue 15).
+dwplan_add_test(localized_local_tests
+  SOURCES localized_local_planner_test.cpp
+  LIBS dwplan_local dwplan_world dwplan_chain)
+if(DWPLAN_SANITIZE)
+  target_compile_definitions(localized_local_tests PRIVATE DWPLAN_SANITIZED_BUILD)
+endif()
+
 # Figures (Cairo), the fractal command's configuration and progress (apps/, synthetic data).
 dwplan_add_test(figures_tests
   SOURCES figures_test.cpp

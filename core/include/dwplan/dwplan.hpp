@@ -52,6 +52,7 @@
 #include "dwplan/local/augmented_wavelets.hpp"
 #include "dwplan/local/local_plan_options.hpp"
 #include "dwplan/local/local_planner.hpp"
+#include "dwplan/local/localized_local_planner.hpp"
 #include "dwplan/local/occupancy.hpp"
 #include "dwplan/local/stationary_refinement.hpp"
 #include "dwplan/local/weighted_value_error.hpp"

@@ -1,0 +1,415 @@
+// Algorithm 3 on the localized tree (dwplan/local/localized_local_planner.hpp): scores and
+// selection (lines 11–12), the augmented Galerkin pencil on B = [Φ_l, Ψ_LP] (line 13) and ẑ = B w
+// unpacked in the log domain with the nonpositive policy (line 14).
+#include "dwplan/local/localized_local_planner.hpp"
+
+#include <Eigen/Dense>
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "dwplan/error.hpp"
+#include "dwplan/kernels/parallel.hpp"
+
+namespace dwplan {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// Columns `cols` of A (column-major), in that order.
+SparseMatrixD select_columns(const SparseMatrixD& A, const std::vector<std::int64_t>& cols) {
+  SparseMatrixD out(A.rows(), static_cast<Eigen::Index>(cols.size()));
+  std::int64_t nnz = 0;
+  for (std::int64_t c : cols) nnz += A.col(c).nonZeros();
+  out.reserve(nnz);
+  for (Eigen::Index k = 0; k < out.cols(); ++k) {
+    out.startVec(k);
+    for (SparseMatrixD::InnerIterator it(A, cols[static_cast<std::size_t>(k)]); it; ++it)
+      out.insertBack(it.row(), k) = it.value();
+  }
+  out.finalize();
+  return out;
+}
+
+// [[A11, A12], [A21, A22]] from sparse blocks (A12 or A21 may be empty when n2 = 0).
+SparseMatrixD blocks(const SparseMatrixD& A11, const SparseMatrixD& A12, const SparseMatrixD& A21,
+                     const SparseMatrixD& A22) {
+  const Eigen::Index n1 = A11.rows(), n2 = A22.rows();
+  std::vector<Eigen::Triplet<double>> t;
+  t.reserve(
+      static_cast<std::size_t>(A11.nonZeros() + A12.nonZeros() + A21.nonZeros() + A22.nonZeros()));
+  const auto add = [&](const SparseMatrixD& A, Eigen::Index r0, Eigen::Index c0) {
+    for (Eigen::Index c = 0; c < A.outerSize(); ++c)
+      for (SparseMatrixD::InnerIterator it(A, c); it; ++it)
+        t.emplace_back(it.row() + r0, it.col() + c0, it.value());
+  };
+  add(A11, 0, 0);
+  if (n2 > 0) {
+    add(A12, 0, n1);
+    add(A21, n1, 0);
+    add(A22, n1, n1);
+  }
+  SparseMatrixD out(n1 + n2, n1 + n2);
+  out.setFromTriplets(t.begin(), t.end());
+  return out;
+}
+
+// A'_ab = A_ab e^{d_a − d_b}: the pencil D⁻¹ A D with D = diag(e^{−d}).
+SparseMatrixD balance(const SparseMatrixD& A, const Eigen::VectorXd& d) {
+  SparseMatrixD out = A;
+  for (Eigen::Index c = 0; c < out.outerSize(); ++c)
+    for (SparseMatrixD::InnerIterator it(out, c); it; ++it)
+      it.valueRef() *= std::exp(d[it.row()] - d[c]);
+  return out;
+}
+
+// The signed log-sum-exp of row n of B s e^{−d}: log |Σ_k B_nk s_k e^{−d_k}| and its sign.
+struct SignedLog {
+  double log_abs = -std::numeric_limits<double>::infinity();
+  int sign = 0;
+};
+
+// The Galerkin solution on span B (Alg. 3 line 13) when B is numerically rank deficient: Φ_l and
+// wavelets of several levels are independent in exact arithmetic (V_0 = V_l ⊕ W_{l−1} ⊕ … ⊕ W_0)
+// but the conditioning of the levels multiplies (depth 2, 25 + 250 functions: the Cholesky
+// reduction of solve_pencil_dense leaves a residual 8e-6 and a wrong eigenvalue; an eigen-
+// decomposition of G squares cond B and drops needed directions). A column-pivoted Householder QR
+// of B (dense, |X| × dim) gives an orthonormal basis U of span B to working precision, rank cut
+// at R_kk ≤ rank_tol · R_00; the pencil becomes the standard problem A y = λ y, A = Uᵀ Q P U, and
+// ẑ = U y directly. The top eigenvalue (largest real part) by EigenSolver, its vector by inverse
+// iteration at σ just above it.
+struct ReducedSolution {
+  PencilSolution pencil;  // w unused
+  Eigen::VectorXd z;      // U y, |X|
+  std::int64_t rank = 0;
+};
+ReducedSolution solve_reduced_dense(const SparseMatrixD& B, const TransitionMatrix& P,
+                                    const Eigen::VectorXd& weights, double rank_tol,
+                                    double tolerance, int max_iterations) {
+  ReducedSolution out;
+  PencilSolution& ps = out.pencil;
+  const auto t0 = Clock::now();
+  const Eigen::MatrixXd dense_b(B);
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(dense_b);
+  qr.setThreshold(rank_tol);
+  out.rank = qr.rank();
+  const Eigen::Index m = B.rows(), r = out.rank;
+  if (r == 0) {
+    ps.status = EigenStatus::numerical_issue;
+    ps.message = "B = [Phi_l, Psi_LP] has numerical rank 0";
+    return out;
+  }
+  const Eigen::MatrixXd U = qr.householderQ() * Eigen::MatrixXd::Identity(m, r);
+  const Eigen::MatrixXd A = U.transpose() * (weights.asDiagonal() * (P * U));
+  const Eigen::EigenSolver<Eigen::MatrixXd> es(A, /*computeEigenvectors=*/false);
+  const Eigen::VectorXcd mu = es.eigenvalues();
+  Eigen::Index top = 0;
+  mu.real().maxCoeff(&top);
+  const std::complex<double> top_mu = mu[top];
+  const double sigma = top_mu.real() + 1e-10 * std::max(std::abs(top_mu.real()), 1e-300);
+  const Eigen::PartialPivLU<Eigen::MatrixXd> lu(A - sigma * Eigen::MatrixXd::Identity(r, r));
+  Eigen::VectorXd y = Eigen::VectorXd::Ones(r) / std::sqrt(static_cast<double>(r));
+  double lambda = top_mu.real(), residual = std::numeric_limits<double>::infinity();
+  for (int it = 0; it < max_iterations; ++it) {
+    y = lu.solve(y);
+    const double norm = y.norm();
+    if (!(norm > 0) || !std::isfinite(norm)) break;
+    y /= norm;
+    const Eigen::VectorXd ay = A * y;
+    lambda = y.dot(ay);
+    residual = (ay - lambda * y).norm();
+    ps.iterations = it + 1;
+    if (residual <= tolerance) break;
+  }
+  out.z = U * y;
+  ps.lambda = lambda;
+  ps.residual = residual;
+  ps.factorizations = 1;
+  if (std::abs(top_mu.imag()) > 1e-8 * std::abs(top_mu)) {
+    ps.status = EigenStatus::numerical_issue;
+    ps.message = "complex top eigenvalue of the reduced problem";
+  } else if (residual <= tolerance) {
+    ps.status = EigenStatus::converged;
+  } else {
+    ps.status = EigenStatus::not_converged;
+    ps.message = "reduced problem residual " + std::to_string(residual) + " above tolerance";
+  }
+  ps.seconds = since(t0);
+  return out;
+}
+
+}  // namespace
+
+LocalizedLocalPlanner::LocalizedLocalPlanner(const LocalizedTree& tree,
+                                             const GalerkinOperators& ops,
+                                             const TransitionMatrix& P, const Task& task,
+                                             const PlanResult& plan,
+                                             const LocalizedLocalOptions& options)
+    : tree_(tree), ops_(ops), P_(P), task_(task), options_(options) {
+  const auto t0 = Clock::now();
+  options_.validate();
+  level_ = plan.level;
+  DWPLAN_REQUIRE(level_ >= 0 && level_ <= tree.levels() && level_ <= 20,
+                 "plan.level = " << level_ << " is out of range: the tree has levels 0 … "
+                                 << tree.levels() << " (and 2^l steps need l <= 20)");
+  DWPLAN_REQUIRE(ops.level() == level_,
+                 "ops were built for level " << ops.level() << ", the plan is at level " << level_);
+  const std::int64_t n = tree.states();
+  DWPLAN_REQUIRE(ops.states() == n && P.rows() == n && P.cols() == n,
+                 "sizes differ: tree " << n << " states, ops " << ops.states() << ", P " << P.rows()
+                                       << " x " << P.cols());
+  DWPLAN_REQUIRE(task.q.size() == n,
+                 "task.q has " << task.q.size() << " entries, the tree has " << n << " states");
+  DWPLAN_REQUIRE(plan.v.size() == n && plan.v.allFinite(),
+                 "plan.v must hold " << n << " finite values (it has " << plan.v.size() << ")");
+  DWPLAN_REQUIRE(
+      !plan.levels.empty() && plan.levels.front().w.size() == tree.dim(level_),
+      "plan.levels[0].w must hold the " << tree.dim(level_) << " coordinates of level " << level_);
+  k_lp_ = options_.k_lp > 0 ? options_.k_lp : 4 << level_;
+  weights_ = task.weights();
+  v_global_ = plan.v;
+  w_l_ = plan.levels.front().w;
+  lambda_global_ = plan.lambda;
+  P_star_t_ = optimal_transition_transposed(P, v_global_);
+  dictionary_ = localized_wavelet_dictionary(tree, level_);
+  // The Φ_l block: the global plan's M_l (region rows only) and Φ_lᵀΦ_l of the same unpacked Φ_l,
+  // so B's pencil is exactly the Galerkin pencil of B (tree.gram(l) differs by the basis_drop).
+  M_l_ = ops.galerkin_matrix(weights_, options_.threads);
+  const SparseMatrixD& phi = tree.scaling_functions(level_);
+  phi_t_ = phi.transpose();
+  G_l_ = phi_t_ * phi;
+  k_t_ = ops.propagated().transpose();
+  setup_seconds_ = since(t0);
+}
+
+AugmentedPencil LocalizedLocalPlanner::pencil(const std::vector<std::int64_t>& selected) const {
+  const std::int64_t candidates = dictionary_.psi.cols();
+  std::vector<char> seen(static_cast<std::size_t>(candidates), 0);
+  for (std::int64_t c : selected) {
+    DWPLAN_REQUIRE(c >= 0 && c < candidates,
+                   "selected wavelet " << c << " is out of range [0, " << candidates << ")");
+    DWPLAN_REQUIRE(!seen[static_cast<std::size_t>(c)], "selected wavelet " << c << " repeats");
+    seen[static_cast<std::size_t>(c)] = 1;
+  }
+  const SparseMatrixD psi = select_columns(dictionary_.psi, selected);
+  const SparseMatrixD p_psi = P_ * psi;
+  const SparseMatrixD q_p_psi = weights_.asDiagonal() * p_psi;
+  const SparseMatrixD q_psi = weights_.asDiagonal() * psi;
+  const SparseMatrixD psi_t = psi.transpose();
+  AugmentedPencil out;
+  // M = [[M_l, Φ_lᵀ Q P Ψ], [Ψᵀ Q K_l, Ψᵀ Q P Ψ]], G = [[Φ_lᵀΦ_l, Φ_lᵀΨ], [ΨᵀΦ_l, ΨᵀΨ]]: every
+  // product touches only the selected wavelets' supports (K_lᵀ and Φ_lᵀ are stored by rows).
+  const SparseMatrixD m12 = phi_t_ * q_p_psi;
+  const SparseMatrixD m21 = SparseMatrixD((k_t_ * q_psi).transpose());
+  const SparseMatrixD m22 = psi_t * q_p_psi;
+  const SparseMatrixD g12 = phi_t_ * psi;
+  const SparseMatrixD g21 = g12.transpose();
+  const SparseMatrixD g22 = psi_t * psi;
+  out.M = blocks(M_l_, m12, m21, m22);
+  out.G = blocks(G_l_, g12, g21, g22);
+  const SparseMatrixD& phi = tree_.scaling_functions(level_);
+  out.B.resize(phi.rows(), phi.cols() + psi.cols());
+  out.B.reserve(phi.nonZeros() + psi.nonZeros());
+  for (Eigen::Index c = 0; c < out.B.cols(); ++c) {
+    out.B.startVec(c);
+    const SparseMatrixD& src = c < phi.cols() ? phi : psi;
+    const Eigen::Index sc = c < phi.cols() ? c : c - phi.cols();
+    for (SparseMatrixD::InnerIterator it(src, sc); it; ++it)
+      out.B.insertBack(it.row(), c) = it.value();
+  }
+  out.B.finalize();
+  out.d = Eigen::VectorXd::Zero(out.B.cols());
+  if (options_.balanced) {
+    // d_k = v̂ (the global plan) at the anchor of function k: the guess of v there.
+    const std::vector<std::int64_t>& anchors = tree_.anchors(level_);
+    for (Eigen::Index k = 0; k < phi.cols(); ++k)
+      out.d[k] = v_global_[anchors[static_cast<std::size_t>(k)]];
+    for (std::size_t k = 0; k < selected.size(); ++k)
+      out.d[phi.cols() + static_cast<Eigen::Index>(k)] =
+          v_global_[dictionary_.anchors[static_cast<std::size_t>(selected[k])]];
+    out.d.array() -= out.d.minCoeff();
+  }
+  return out;
+}
+
+LocalizedLocalResult LocalizedLocalPlanner::solve(const std::vector<std::int64_t>& selected) const {
+  const auto t0 = Clock::now();
+  LocalizedLocalResult r;
+  r.level = level_;
+  r.k_lp = k_lp_;
+  r.candidate_wavelets = dictionary_.psi.cols();
+  r.selected = selected;
+  for (std::int64_t c : selected)
+    r.selected_ids.push_back(dictionary_.ids[static_cast<std::size_t>(c)]);
+  const AugmentedPencil pen = pencil(selected);
+  const Eigen::Index n_l = tree_.dim(level_), dim = pen.M.rows();
+  r.dim = dim;
+  r.wavelets = static_cast<std::int64_t>(selected.size());
+  r.nnz = pen.M.nonZeros();
+  r.form_seconds = since(t0);
+
+  // Warm start [w_l; 0] in balanced coordinates s = D⁻¹ w (s_k = w_k e^{d_k}), formed in logs.
+  const auto t1 = Clock::now();
+  Eigen::VectorXd start = Eigen::VectorXd::Zero(dim);
+  double top = -std::numeric_limits<double>::infinity();
+  for (Eigen::Index k = 0; k < n_l; ++k)
+    if (w_l_[k] != 0) top = std::max(top, std::log(std::abs(w_l_[k])) + pen.d[k]);
+  for (Eigen::Index k = 0; k < n_l && std::isfinite(top); ++k)
+    if (w_l_[k] != 0)
+      start[k] = std::copysign(std::exp(std::log(std::abs(w_l_[k])) + pen.d[k] - top), w_l_[k]);
+  if (!std::isfinite(top)) start.head(n_l).setOnes();
+  const bool dense = dim <= options_.dense_max_size;
+  const double tol = options_.tolerance;
+  PencilSolution s;
+  Eigen::VectorXd z_dense;
+  if (dense) {
+    ReducedSolution red = solve_reduced_dense(pen.B, P_, weights_, options_.rank_tolerance, tol,
+                                              options_.max_iterations);
+    s = std::move(red.pencil);
+    z_dense = std::move(red.z);
+    r.rank = red.rank;
+    r.method = "dense_qr";
+  } else {
+    s = solve_pencil_shift_invert(options_.balanced ? balance(pen.M, pen.d) : pen.M,
+                                  options_.balanced ? balance(pen.G, pen.d) : pen.G, start, tol,
+                                  options_.max_iterations, options_.max_refactorizations);
+    r.rank = dim;
+    r.method = "shift_invert";
+  }
+  // The dense path works in the coordinates w of B, the iterative one in s = D⁻¹ w.
+  r.status = s.status;
+  r.message = s.message;
+  r.lambda = s.lambda;
+  r.residual = s.residual;
+  r.iterations = s.iterations;
+  r.solve_seconds = since(t1);
+
+  // ẑ_n = Σ_k B_nk s_k e^{−d_k} (Alg. 3 line 14), per row in the log domain (the iterative path);
+  // the sign is the one that makes most rows positive.
+  const auto t2 = Clock::now();
+  const Eigen::SparseMatrix<double, Eigen::RowMajor> rows = pen.B;
+  const Eigen::Index states = rows.rows();
+  std::vector<SignedLog> u(static_cast<std::size_t>(states));
+  const Eigen::VectorXd& d = pen.d;
+  Eigen::VectorXd sw = s.w.size() == dim ? s.w : start;
+  if (dense) {  // ẑ = U y already (unbalanced)
+    for (Eigen::Index n = 0; n < states && z_dense.size() == states; ++n) {
+      SignedLog& o = u[static_cast<std::size_t>(n)];
+      o.sign = z_dense[n] > 0 ? 1 : (z_dense[n] < 0 ? -1 : 0);
+      if (o.sign != 0) o.log_abs = std::log(std::abs(z_dense[n]));
+    }
+  } else
+    kernels::parallel_for_chunks(
+        states, 1024, options_.threads, [&](std::int64_t b, std::int64_t e) {
+          for (std::int64_t n = b; n < e; ++n) {
+            double mx = -std::numeric_limits<double>::infinity();
+            for (decltype(rows)::InnerIterator it(rows, n); it; ++it) {
+              const double t = it.value() * sw[it.col()];
+              if (t != 0) mx = std::max(mx, std::log(std::abs(t)) - d[it.col()]);
+            }
+            if (!std::isfinite(mx)) continue;
+            double sum = 0;
+            for (decltype(rows)::InnerIterator it(rows, n); it; ++it) {
+              const double t = it.value() * sw[it.col()];
+              if (t != 0)
+                sum += std::copysign(std::exp(std::log(std::abs(t)) - d[it.col()] - mx), t);
+            }
+            SignedLog& o = u[static_cast<std::size_t>(n)];
+            o.sign = sum > 0 ? 1 : (sum < 0 ? -1 : 0);
+            if (o.sign != 0) o.log_abs = mx + std::log(std::abs(sum));
+          }
+        });
+  std::int64_t positive = 0, negative = 0;
+  for (const SignedLog& o : u) (o.sign > 0 ? positive : negative) += o.sign != 0 ? 1 : 0;
+  const int good = positive >= negative ? 1 : -1;
+  double max_log = -std::numeric_limits<double>::infinity();
+  for (const SignedLog& o : u)
+    if (o.sign == good) max_log = std::max(max_log, o.log_abs);
+  Eigen::VectorXd z_raw = Eigen::VectorXd::Zero(states);
+  for (Eigen::Index n = 0; n < states; ++n) {
+    const SignedLog& o = u[static_cast<std::size_t>(n)];
+    if (o.sign == good) z_raw[n] = std::exp(o.log_abs - max_log);
+  }
+  const double lambda = std::isfinite(r.lambda) && r.lambda > 0 ? r.lambda : lambda_global_;
+  FlooredDesirability f;
+  if (std::isfinite(max_log)) {
+    f = apply_nonpositive_policy(options_.nonpositive_policy, P_, weights_, lambda, z_raw,
+                                 options_.z_floor);
+  } else {
+    // No usable row (a failed solve): keep the global plan rather than a meaningless vector.
+    f.v = v_global_;
+    f.z = (-(v_global_.array() - v_global_.minCoeff())).exp().matrix();
+    f.nonpositive = states;
+    if (r.status == EigenStatus::converged) r.status = EigenStatus::numerical_issue;
+    r.message = "the augmented solution has no positive entry; the global plan is kept";
+  }
+  r.z = std::move(f.z);
+  r.v = std::move(f.v);
+  r.nonpositive = f.nonpositive;
+  r.floored = f.floored;
+  r.completed = f.completed;
+  r.unpack_seconds = since(t2);
+  r.seconds = since(t0);
+  return r;
+}
+
+LocalizedLocalResult LocalizedLocalPlanner::plan(
+    const Eigen::SparseVector<double>& p_passive) const {
+  const auto t0 = Clock::now();
+  DWPLAN_REQUIRE(p_passive.size() == tree_.states(),
+                 "p_passive has " << p_passive.size() << " entries, the tree has " << tree_.states()
+                                  << " states");
+  const Eigen::VectorXd p1 = optimal_first_step_from_values(p_passive, v_global_);
+  const Eigen::VectorXd d = occupancy_from_transposed(P_star_t_, p1, k_lp_, options_.threads);
+  const double occupancy_seconds = since(t0);
+
+  // s = d |Ψ_{0:l−1}| (Alg. 3 line 11), one column per index; then Ψ_LP (line 12).
+  const auto t1 = Clock::now();
+  const SparseMatrixD& psi = dictionary_.psi;
+  Eigen::VectorXd scores(psi.cols());
+  kernels::parallel_for_chunks(psi.cols(), 256, options_.threads,
+                               [&](std::int64_t b, std::int64_t e) {
+                                 for (std::int64_t c = b; c < e; ++c) {
+                                   double acc = 0;
+                                   for (SparseMatrixD::InnerIterator it(psi, c); it; ++it)
+                                     acc += d[it.row()] * std::abs(it.value());
+                                   scores[c] = acc;
+                                 }
+                               });
+  const std::int64_t budget =
+      static_cast<std::int64_t>(std::floor(options_.max_share * static_cast<double>(d.size())));
+  std::vector<std::int64_t> selected;
+  const std::int64_t k = std::min({options_.top_k > 0 ? options_.top_k : budget, budget,
+                                   static_cast<std::int64_t>(psi.cols())});
+  if (k > 0 && options_.selection == WaveletSelection::top_k) {
+    LocalPlanOptions lo;
+    lo.selection = WaveletSelection::top_k;
+    lo.top_k = k;
+    selected = select_wavelets(scores, lo);
+  } else if (budget > 0 && psi.cols() > 0 && options_.selection == WaveletSelection::threshold) {
+    LocalPlanOptions lo;
+    lo.selection = WaveletSelection::threshold;
+    lo.score_threshold = options_.score_threshold;
+    lo.max_wavelets = budget;
+    selected = select_wavelets(scores, lo);
+  }
+  const double score_seconds = since(t1);
+
+  LocalizedLocalResult r = solve(selected);
+  r.first_step = p1;
+  r.occupancy = d;
+  r.scores = std::move(scores);
+  r.occupancy_seconds = occupancy_seconds;
+  r.score_seconds = score_seconds;
+  r.seconds = since(t0);
+  return r;
+}
+
+}  // namespace dwplan
