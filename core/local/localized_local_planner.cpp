@@ -246,9 +246,9 @@ LocalizedLocalResult LocalizedLocalPlanner::solve(const std::vector<std::int64_t
   r.k_lp = k_lp_;
   r.candidate_wavelets = dictionary_.psi.cols();
   r.selected = selected;
+  const AugmentedPencil pen = pencil(selected);  // validates `selected` (InputError) first
   for (std::int64_t c : selected)
     r.selected_ids.push_back(dictionary_.ids[static_cast<std::size_t>(c)]);
-  const AugmentedPencil pen = pencil(selected);
   const Eigen::Index n_l = tree_.dim(level_), dim = pen.M.rows();
   r.dim = dim;
   r.wavelets = static_cast<std::int64_t>(selected.size());
