@@ -4,8 +4,9 @@
 //
 // BM_Plain/<depth>: shift_invert at residual 1e-13 on Q P, v = −log z.
 // BM_Balanced/<depth>: balanced_solve(shift_invert, tolerance 1e-13), rounds until the log-form
-//   Bellman certificate is ≤ 1e-10. Per-round details (range of log s, unresolved states, the
-//   guess's rate, certificate, solver time) go to stderr.
+//   Bellman certificate is ≤ 1e-10. Per-round details (range of log s, unresolved states and of
+//   them the measured and kept ones, overshoot rounds, the guess's rate, certificate, solver
+//   time) go to stderr.
 // Counters: max_v, v_start (the state nearest the fractal world's start), cert_max and cert_rms
 //   (bellman_certificate of v), door_hops (start room → goal room), rounds (balanced; plain: 0),
 //   ok (1 = converged / certified), v_start_err (plain − balanced at the start, once the balanced
@@ -124,12 +125,13 @@ void BM_Balanced(benchmark::State& state, int depth) {
     const BalancedRound& b = r.rounds[k];
     std::fprintf(stderr,
                  "  round %zu: %s, residual %.2e, %lld its, %lld LU, log s range %.3f, unresolved "
-                 "%lld, rate %.4f, "
+                 "%lld (measured %lld, kept %lld%s), rate %.4f, "
                  "certificate max %.2e rms %.2e, solver %.2f s, round %.2f s\n",
                  k, to_string(b.status), b.residual, static_cast<long long>(b.iterations),
                  static_cast<long long>(b.factorizations), b.log_s_range,
-                 static_cast<long long>(b.unresolved), b.slope, b.certificate_max,
-                 b.certificate_rms, b.solver_seconds, b.seconds);
+                 static_cast<long long>(b.unresolved), static_cast<long long>(b.measured),
+                 static_cast<long long>(b.kept), b.overshoot ? ", overshoot" : "", b.slope,
+                 b.certificate_max, b.certificate_rms, b.solver_seconds, b.seconds);
   }
   f.balanced_seconds = r.seconds;
   f.balanced_v_start = r.v[f.start];

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <random>
@@ -131,6 +132,83 @@ TEST(BalancedSolve, SameBitsForOneAndTwoThreads) {
   EXPECT_LE((one.v - c.v).cwiseAbs().maxCoeff(), 1e-8 * c.v.maxCoeff());
 }
 
+// The corridor of corridor_chain.hpp with cost q_near on states 1 … near − 1 and q_far beyond
+// (goal 0, q = 0, h = 1), exact values by the same backward ratio recurrence with Q_k per state:
+// r_k = 1 / (3λ/Q_k − 1 − r_{k+1}), goal row λ = (2 + r_1) / 3.
+Corridor make_two_cost_corridor(int n, int near, double q_near, double q_far) {
+  Corridor c = make_corridor(n);
+  for (int k = 1; k < n; ++k) c.task.q[k] = k < near ? q_near : q_far;
+  auto ratios = [&](double lambda) {
+    std::vector<double> r(n + 1, 1.0);
+    for (int k = n - 1; k >= 1; --k)
+      r[k] = 1.0 / (3 * lambda / std::exp(-c.task.q[k]) - 1 - r[k + 1]);
+    return r;
+  };
+  double lo = 2.0 / 3.0, hi = 1.0;
+  for (int it = 0; it < 200; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    if (mid == lo || mid == hi) break;
+    ((2 + ratios(mid)[1]) / 3 - mid > 0 ? lo : hi) = mid;
+  }
+  c.lambda = 0.5 * (lo + hi);
+  const std::vector<double> r = ratios(c.lambda);
+  for (int k = 1; k < n; ++k) c.v[k] = c.v[k - 1] - std::log(r[k]);
+  return c;
+}
+
+void expect_unresolved_never_rises(const BalancedResult& b) {
+  for (std::size_t k = 1; k < b.rounds.size(); ++k)
+    EXPECT_LE(b.rounds[k].unresolved, b.rounds[k - 1].unresolved) << "round " << k;
+}
+
+// The depth-6 failure in small: a guess right almost everywhere that overshoots by a bit more
+// than −log resolve_threshold = 20.7 at the far end (23 here) puts max s there and every other
+// state at s ≈ e^{−23} ≈ 1e-10. Those are measured (≥ 1e-11), so round 0 is exact; the rule
+// that only counted s ≥ 1e-9 took 3 rounds here (round 0 guessed 602 states from the far end).
+TEST(BalancedSolve, AGuessThatOvershootsLosesNoValues) {
+  const Corridor c = make_corridor(800);
+  BalancedOptions o = tight();
+  o.initial_value = c.v;
+  for (int k = 600; k < 800; ++k) o.initial_value[k] += 23.0 * std::min(1.0, (k - 600) / 20.0);
+  const BalancedResult b = balanced_solve(PerronSolver::shift_invert, c.P, c.task, o);
+  EXPECT_TRUE(b.converged) << b.message;
+  ASSERT_EQ(b.v.size(), 800);
+  EXPECT_LE((b.v - c.v).cwiseAbs().maxCoeff(), 1e-8);
+  ASSERT_FALSE(b.rounds.empty());
+  EXPECT_GT(b.rounds[0].unresolved, 500) << "the overshoot must hide the near corridor";
+  EXPECT_EQ(b.rounds[0].measured, b.rounds[0].unresolved);
+  EXPECT_LE(b.rounds.size(), 2u);
+  expect_unresolved_never_rises(b);
+}
+
+// A corridor whose rate per step drops from 2.1 (q = 1.5) to 1.1 (q = 0.8) after 60 states:
+// round 0 resolves the steep part only, and its rate extrapolated over the shallow part
+// overshoots by ~330, far beyond what any round measures. The old rule then alternated between
+// the two ends (unresolved 390, 377, 393, 377, 393, ..., not converged after 9 rounds); keeping
+// the known values' shape makes the rounds settle monotonically.
+TEST(BalancedSolve, ARateThatDropsFarAwaySettlesWithoutOscillating) {
+  const Corridor c = make_two_cost_corridor(400, 60, 1.5, 0.8);
+  ASSERT_GT(c.v.maxCoeff(), 500.0);
+  Eigen::VectorXd first;
+  for (int threads : {1, 2}) {
+    SCOPED_TRACE(threads);
+    const BalancedResult b =
+        balanced_solve(PerronSolver::shift_invert, c.P, c.task, tight(threads));
+    if (threads == 1) first = b.v;
+    EXPECT_TRUE(first.size() == b.v.size() && (first.array() == b.v.array()).all());
+    EXPECT_TRUE(b.converged) << b.message;
+    ASSERT_EQ(b.v.size(), 400);
+    EXPECT_LE((b.v - c.v).cwiseAbs().maxCoeff(), 1e-8);
+    EXPECT_NEAR(b.lambda, c.lambda, 1e-13);
+    ASSERT_GE(b.rounds.size(), 2u);
+    EXPECT_TRUE(b.rounds[1].overshoot) << "round 1 must miss the states known from round 0";
+    EXPECT_GT(b.rounds[1].kept, 0);
+    EXPECT_LE(b.rounds.size(), 6u);
+    expect_unresolved_never_rises(b);
+    EXPECT_EQ(b.rounds.back().unresolved, 0);
+  }
+}
+
 TEST(BalancedSolve, BalancedMatrixIsTheScaledQP) {
   const TransitionMatrix P = testing::random_chain(30, 3, 7);
   const Task task = random_task(30, 8);
@@ -221,6 +299,10 @@ TEST(BalancedSolve, BadInputIsNamed) {
   o.resolve_threshold = 1.0;
   expect_input_error([&] { balanced_solve(PerronSolver::shift_invert, c.P, c.task, o); },
                      "resolve_threshold");
+  o = BalancedOptions{};
+  o.guess_factor = 0;
+  expect_input_error([&] { balanced_solve(PerronSolver::shift_invert, c.P, c.task, o); },
+                     "guess_factor");
   o = BalancedOptions{};
   o.initial_value = Eigen::VectorXd::Zero(3);
   expect_input_error([&] { balanced_solve(PerronSolver::shift_invert, c.P, c.task, o); },

@@ -116,38 +116,140 @@ double fit_slope(const HopGraph& g, const Eigen::VectorXd& v, const std::vector<
   return level;
 }
 
-// The designed guess for the unresolved states (see the header): the larger of
-// v0_n + level and the multi-source shortest path min_m v_m + α · hops(m → n) through the
-// unresolved states (Dijkstra; every edge costs α). Unreachable states keep v0_n + level.
-void guess_unresolved(const HopGraph& g, const Eigen::VectorXd& v0,
-                      const std::vector<char>& resolved, double level, double slope,
-                      Eigen::VectorXd& v) {
+// Hop distances from the states of least cost q (breadth-first; unreachable states get the
+// largest int64). They orient the guess: the hop path extrapolates v outward, away from there.
+std::vector<std::int64_t> hops_from_least_cost(const HopGraph& g, const Eigen::VectorXd& q) {
+  const std::int64_t n = q.size();
+  const double q_min = q.minCoeff();
+  std::vector<std::int64_t> hops(n, std::numeric_limits<std::int64_t>::max()), queue;
+  queue.reserve(n);
+  for (std::int64_t i = 0; i < n; ++i)
+    if (q[i] == q_min) {
+      hops[i] = 0;
+      queue.push_back(i);
+    }
+  for (std::size_t head = 0; head < queue.size(); ++head) {
+    const std::int64_t i = queue[head];
+    for (std::int64_t k = g.offset[i]; k < g.offset[i + 1]; ++k) {
+      const std::int64_t j = g.neighbor[k];
+      if (hops[j] == std::numeric_limits<std::int64_t>::max()) {
+        hops[j] = hops[i] + 1;
+        queue.push_back(j);
+      }
+    }
+  }
+  return hops;
+}
+
+// The multi-source shortest path of the guess (see the header): path_n = min over sources m of
+// v_m + slope · hops(m → n), through the states that are not sources (Dijkstra; every edge costs
+// slope; ties go to the smaller index, so the result does not depend on the thread count), and
+// the source m of each path. Unreached states keep path = +inf, origin = −1.
+struct HopPath {
+  std::vector<double> path;
+  std::vector<std::int64_t> origin;
+};
+
+HopPath hop_path(const HopGraph& g, const Eigen::VectorXd& v, const std::vector<char>& is_source,
+                 double slope) {
   const std::int64_t n = v.size();
-  std::vector<double> path(n, kInf);
+  HopPath p;
+  p.path.assign(n, kInf);
+  p.origin.assign(n, -1);
   using Entry = std::pair<double, std::int64_t>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
   for (std::int64_t i = 0; i < n; ++i) {
-    if (resolved[i]) continue;
+    if (is_source[i]) continue;
     for (std::int64_t k = g.offset[i]; k < g.offset[i + 1]; ++k) {
       const std::int64_t j = g.neighbor[k];
-      if (resolved[j]) path[i] = std::min(path[i], v[j] + slope);
+      if (is_source[j] && v[j] + slope < p.path[i]) {
+        p.path[i] = v[j] + slope;
+        p.origin[i] = j;
+      }
     }
-    if (path[i] < kInf) heap.emplace(path[i], i);
+    if (p.path[i] < kInf) heap.emplace(p.path[i], i);
   }
   while (!heap.empty()) {
     const auto [d, i] = heap.top();
     heap.pop();
-    if (d > path[i]) continue;
+    if (d > p.path[i]) continue;
     for (std::int64_t k = g.offset[i]; k < g.offset[i + 1]; ++k) {
       const std::int64_t j = g.neighbor[k];
-      if (!resolved[j] && d + slope < path[j]) {
-        path[j] = d + slope;
-        heap.emplace(path[j], j);
+      if (!is_source[j] && d + slope < p.path[j]) {
+        p.path[j] = d + slope;
+        p.origin[j] = p.origin[i];
+        heap.emplace(p.path[j], j);
       }
     }
   }
+  return p;
+}
+
+// Known (measured in an earlier round) but unmeasured states keep their shape: v = v₀ + c per
+// connected group of them (breadth-first over the hop graph restricted to the group). The
+// offset c ties the group to this round's measured states by the hop path in its outward
+// direction: a group reaching nearer the least-cost states than any measured state ("inner")
+// gets c = max over measured n reached from it of v_n − path_n, with the path run from the
+// group's own v₀ (the path overshoots with distance, so this is at most the true offset); any
+// other group gets c = min over it of `path` − v₀ (the path from the measured states; at least
+// the true offset). Either way c ≥ guess_level (rule (a)). Returns how many states were kept.
+std::int64_t keep_known(const HopGraph& g, const Eigen::VectorXd& v0,
+                        const std::vector<char>& measured, const std::vector<char>& known,
+                        const std::vector<std::int64_t>& goal_hops, const HopPath& outer,
+                        double slope, double guess_level, Eigen::VectorXd& v) {
+  const std::int64_t n = v0.size();
+  std::int64_t measured_reach = std::numeric_limits<std::int64_t>::max();
   for (std::int64_t i = 0; i < n; ++i)
-    if (!resolved[i]) v[i] = std::max(v0[i] + level, path[i] < kInf ? path[i] : -kInf);
+    if (measured[i]) measured_reach = std::min(measured_reach, goal_hops[i]);
+  std::vector<std::int64_t> group_of(n, -1), queue;
+  std::vector<double> offset;
+  std::vector<char> inner;
+  for (std::int64_t seed = 0; seed < n; ++seed) {
+    if (group_of[seed] >= 0 || measured[seed] || !known[seed]) continue;
+    const std::int64_t id = static_cast<std::int64_t>(offset.size());
+    double c = kInf;
+    std::int64_t reach = std::numeric_limits<std::int64_t>::max();
+    queue.assign(1, seed);
+    group_of[seed] = id;
+    for (std::size_t head = 0; head < queue.size(); ++head) {
+      const std::int64_t i = queue[head];
+      c = std::min(c, outer.path[i] - v0[i]);
+      reach = std::min(reach, goal_hops[i]);
+      for (std::int64_t k = g.offset[i]; k < g.offset[i + 1]; ++k) {
+        const std::int64_t j = g.neighbor[k];
+        if (group_of[j] < 0 && !measured[j] && known[j]) {
+          group_of[j] = id;
+          queue.push_back(j);
+        }
+      }
+    }
+    offset.push_back(c);
+    inner.push_back(reach < measured_reach ? 1 : 0);
+  }
+  if (offset.empty()) return 0;
+  // Inner groups: one path from all of them at once (each state's path has one origin group).
+  std::vector<char> from_inner(n, 0);
+  bool any_inner = false;
+  for (std::int64_t i = 0; i < n; ++i)
+    if (group_of[i] >= 0 && inner[group_of[i]]) from_inner[i] = any_inner = 1;
+  if (any_inner) {
+    for (std::size_t id = 0; id < offset.size(); ++id)
+      if (inner[id]) offset[id] = -kInf;
+    const HopPath p = hop_path(g, v0, from_inner, slope);
+    for (std::int64_t i = 0; i < n; ++i)
+      if (measured[i] && p.origin[i] >= 0) {
+        double& c = offset[group_of[p.origin[i]]];
+        c = std::max(c, v[i] - p.path[i]);
+      }
+  }
+  std::int64_t kept = 0;
+  for (std::int64_t i = 0; i < n; ++i) {
+    if (group_of[i] < 0) continue;
+    const double c = offset[group_of[i]];
+    v[i] = v0[i] + (std::isfinite(c) ? std::max(c, guess_level) : guess_level);
+    ++kept;
+  }
+  return kept;
 }
 
 // A start vector for the eigensolve on B: power steps x ← B x / max(B x) from all ones until the
@@ -185,6 +287,8 @@ void BalancedOptions::validate(std::int64_t n) const {
   DWPLAN_REQUIRE(
       resolve_threshold > 0 && resolve_threshold < 1,
       "BalancedOptions::resolve_threshold = " << resolve_threshold << " must be in (0, 1)");
+  DWPLAN_REQUIRE(guess_factor > 0 && guess_factor <= 1,
+                 "BalancedOptions::guess_factor = " << guess_factor << " must be in (0, 1]");
   DWPLAN_REQUIRE(threads >= 0, "BalancedOptions::threads = " << threads << " must be >= 0");
   if (initial_value.size() == 0) return;
   DWPLAN_REQUIRE(initial_value.size() == n, "BalancedOptions::initial_value has "
@@ -246,13 +350,19 @@ BalancedResult balanced_solve(PerronSolver solver, const TransitionMatrix& P, co
                  "reversibility measure r e^{-2 v0} / Q underflows); use shift_invert, power, "
                  "arnoldi_spectra, arnoldi_arpack or dense");
   const HopGraph graph = hop_graph(P);
+  std::vector<std::int64_t> goal_hops;  // hops_from_least_cost, once a round keeps values
   const Eigen::VectorXd ones = Eigen::VectorXd::Ones(n);
   const double level = -std::log(options.resolve_threshold);
+  const double guess_threshold = options.guess_factor * options.resolve_threshold;
+  const double guess_level = -std::log(guess_threshold);
 
   BalancedResult result;
   Eigen::VectorXd v0 =
       options.initial_value.size() ? options.initial_value : Eigen::VectorXd::Zero(n).eval();
   v0.array() -= v0.minCoeff();
+  // States whose v₀ was measured in an earlier round (v₀ has their shape); none before round 0,
+  // not even with initial_value (a coarser level's values, or the plain v whose far part is noise).
+  std::vector<char> known(n, 0);
   std::ostringstream why;
   for (int round = 0; round <= options.max_rounds; ++round) {
     const auto t_round = std::chrono::steady_clock::now();
@@ -279,28 +389,55 @@ BalancedResult balanced_solve(PerronSolver solver, const TransitionMatrix& P, co
           << (solve.message.empty() ? "" : ": " + solve.message) << ")";
       break;
     }
-    // v = v₀ − log s where s is resolved; the designed guess elsewhere.
+    // v = v₀ − log s where s is measured (in this round's gauge: v = v₀ at max s); resolved
+    // where s is at or above the resolve threshold.
     const double s_max = solve.z.maxCoeff();
-    std::vector<char> resolved(n, 0);
+    std::vector<char> resolved(n, 0), measured(n, 0);
     Eigen::VectorXd v(n);
     double log_s_min = kInf, log_s_max = -kInf;
+    bool overlap = false, any_known = false;
     for (std::int64_t i = 0; i < n; ++i) {
+      any_known = any_known || known[i];
       const double s = solve.z[i] / s_max;
+      if (s >= guess_threshold) {
+        measured[i] = 1;
+        overlap = overlap || known[i];
+        v[i] = v0[i] - std::log(s);
+      }
       if (s >= options.resolve_threshold) {
         resolved[i] = 1;
         const double log_s = std::log(s);
-        v[i] = v0[i] - log_s;
         log_s_min = std::min(log_s_min, log_s);
         log_s_max = std::max(log_s_max, log_s);
         continue;
       }
       ++record.unresolved;
+      if (measured[i]) ++record.measured;
     }
     record.log_s_range = log_s_max - log_s_min;
+    record.overshoot = any_known && !overlap;
     if (record.unresolved > 0) {
-      record.slope = fit_slope(graph, v, resolved, level);
-      guess_unresolved(graph, v0, resolved, level, record.slope, v);
+      record.slope = fit_slope(graph, v, measured, level);
+      HopPath p = hop_path(graph, v, measured, record.slope);
+      // Known but unmeasured states keep their shape, one offset per connected group of them
+      // (keep_known): an overshoot elsewhere must not cost values measured before.
+      bool keep = false;
+      for (std::int64_t i = 0; i < n && !keep; ++i) keep = known[i] && !measured[i];
+      if (keep && goal_hops.empty()) goal_hops = hops_from_least_cost(graph, task.q);
+      if (keep)
+        record.kept =
+            keep_known(graph, v0, measured, known, goal_hops, p, record.slope, guess_level, v);
+      if (record.kept > 0) {  // the kept states are sources of the hop path too
+        std::vector<char> source(measured);
+        for (std::int64_t i = 0; i < n; ++i) source[i] = source[i] || known[i];
+        p = hop_path(graph, v, source, record.slope);
+      }
+      // Never-measured states: rule (a) or (b), whichever is larger.
+      for (std::int64_t i = 0; i < n; ++i)
+        if (!measured[i] && !known[i])
+          v[i] = std::max(v0[i] + guess_level, p.path[i] < kInf ? p.path[i] : -kInf);
     }
+    for (std::int64_t i = 0; i < n; ++i) known[i] = known[i] || measured[i];
     v.array() -= v.minCoeff();
     BellmanCertificate certificate = bellman_certificate(P, task, v, options.threads);
     record.certificate_max = certificate.max_abs;

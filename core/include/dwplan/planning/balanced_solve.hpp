@@ -14,20 +14,40 @@
 // no later round has a number below ~1e-250 unless P does.
 //
 // balanced_solve() runs rounds: round 0 solves B for v₀ = BalancedOptions::initial_value (empty =
-// 0, i.e. the plain solve of Q P), each later round takes the previous round's v as v₀. In every
-// round the states with s_n ≥ resolve_threshold · max s are resolved (v = v₀ − log s there);
-// every other state gets a designed guess: the larger of
-//   (a) v₀_n − log(resolve_threshold)  — s_n below the threshold means v − v₀ is at least that
-//       much above its minimum, and
-//   (b) min over resolved states m of v_m + α · hops(m → n)  — a multi-source shortest path
-//       through the unresolved states, one step per edge of P's pattern, with the rate α the
-//       least-squares slope of v against the hop distance from the goal (the minimum of v) over
-//       the outer half (in v) of the resolved states. In a corridor v grows linearly with the
-//       distance (z decays geometrically), and for a diffusion it grows with the geodesic
-//       distance (the eikonal limit of the LMDP), so (b) is exact in the limit and the next
-//       round only corrects the curvature.
-// Rounds stop when the log-form Bellman certificate (bellman_certificate.hpp) of v has
-// max |r| ≤ certificate_tolerance, when every state was resolved and the range of log s is below
+// 0, i.e. the plain solve of Q P), each later round takes the previous round's v as v₀. With s
+// normalised by max s, in every round (each v in this round's gauge, where v = v₀ at max s):
+//   - resolved: s_n ≥ resolve_threshold (τ); v = v₀ − log s. The stopping rules count these.
+//   - measured: s_n ≥ guess_factor · τ (τ_g, default 1e-11); also v = v₀ − log s. Below τ this
+//     is noisier, but it is only the next round's v₀, where an error of a few units costs
+//     nothing (s then spans e^{±few}); throwing it away is what cost depth 6 its rounds.
+//   - known: measured in an earlier round but not now (another region's s rose above theirs).
+//     They keep their shape: v = v₀ + c, one offset c per connected group of them, never the
+//     hop path below (which bends values known to be right). c ≥ −log τ_g (rule (a)); it ties
+//     the group to this round's measured states through the hop path (b) in its outward
+//     direction (away from the states of least q): from the group into the measured states if
+//     the group reaches nearer the least-cost states than any measured state, else from the
+//     measured states into the group, matched where the two meet.
+//   - every other state gets the designed guess, the larger of
+//     (a) v₀_n − log τ_g  — s_n below τ_g means v − v₀ is at least that much above its
+//         minimum, and
+//     (b) min over measured and known states m of v_m + α · hops(m → n)  — a multi-source
+//         shortest path through the other states, one step per edge of P's pattern, with the
+//         rate α the least-squares slope of v against the hop distance from the goal (the
+//         minimum of v) over the outer half (in v) of the measured states. In a corridor v grows
+//         linearly with the distance (z decays geometrically), and for a diffusion it grows
+//         with the geodesic distance (the eikonal limit of the LMDP), so (b) is exact in the
+//         limit and the next round only corrects the curvature.
+// Why: an over-estimate by Δ in a region puts max s there and every state whose v₀ was right at
+// e^{−Δ}. With Δ ≤ −log τ_g (25.3) they stay measured and the next round is exact; the old rule
+// (only s ≥ τ counted, (a)/(b) for all others) lost the whole region for Δ > 20.7, and (b) from
+// the small overshooting region then bent it, so the rounds alternated (depth 6: unresolved
+// 1,557,447 → 154,686 → 1,559,983 → 453,839 → 1,559,681 → 0, 7 rounds; a corridor whose cost
+// drops from 1.5 to 0.8 never settled). With the rules above no measured value is dropped and
+// an under-estimate by Δ < 25.3 is measured in the next round (depth 6 now: unresolved
+// 1,557,447 → 48,021, all measured → 0, 3 rounds; the corridor: 5 rounds, never rising).
+// BalancedRound::overshoot marks a round whose measured states miss every known one. Rounds stop
+// when the log-form Bellman certificate (bellman_certificate.hpp) of v has max |r| ≤
+// certificate_tolerance, when every state was resolved and the range of log s is below
 // range_tolerance (another round cannot improve on the solver's accuracy), or after max_rounds.
 #include <Eigen/Core>
 
@@ -60,6 +80,11 @@ struct BalancedOptions {
   /// 26.3 / 27.0 at depths 3 / 4, where the certified values reach 32 / 95): its noise floor, so
   /// the default keeps three digits above it.
   double resolve_threshold = 1e-9;
+  /// s_n ≥ guess_factor · resolve_threshold · max s is measured (in (0, 1]): even when not
+  /// resolved, v₀_n − log s_n is the next round's v₀_n (see the top). As a guess an error of a
+  /// few units is harmless, and the plain z's floor sits 2.6 – 23 times below the default 1e-11
+  /// (3.8e-12 at depth 3, 4.3e-13 at depth 6), so such an s is right to within tens of percent.
+  double guess_factor = 1e-2;
   /// v₀ of round 0 (size n, finite); empty = all zeros (round 0 is the plain solve of Q P).
   /// A coarser level's values, for instance.
   Eigen::VectorXd initial_value;
@@ -77,7 +102,10 @@ struct BalancedRound {
   std::int64_t iterations = 0;      ///< its iterations (EigenResult::iterations)
   std::int64_t factorizations = 0;  ///< its LU factorizations (shift_invert only)
   double log_s_range = 0;           ///< max − min of log s over the resolved states
-  std::int64_t unresolved = 0;      ///< states given the designed guess in this round
+  std::int64_t unresolved = 0;      ///< states below the resolve threshold in this round
+  std::int64_t measured = 0;        ///< of them, states measured (s ≥ guess_factor · threshold)
+  std::int64_t kept = 0;            ///< known states that kept their shape (see the top)
+  bool overshoot = false;           ///< no known state was measured (see the top)
   double slope = 0;                 ///< the rate α of the guess (0 if nothing was unresolved)
   double certificate_max = 0;       ///< max |r| of the round's v
   double certificate_rms = 0;       ///< RMS of r
