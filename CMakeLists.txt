@@ -14,6 +14,7 @@ option(DWPLAN_NATIVE "Tune for the build machine's CPU (-march=native)" OFF)
 option(DWPLAN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DWPLAN_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(DWPLAN_BUILD_BENCHMARKS "Build the Google Benchmark suite" ON)
+option(DWPLAN_FUZZ "Build the libFuzzer targets of tests/fuzz (clang; the fuzz preset)" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -41,6 +42,14 @@ if(DWPLAN_NATIVE)
 endif()
 if(DWPLAN_SANITIZE)
   target_compile_options(dwplan_build_flags INTERFACE -fsanitize=address,undefined
+                         -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(dwplan_build_flags INTERFACE -fsanitize=address,undefined)
+endif()
+if(DWPLAN_FUZZ)  # libraries get the coverage hooks; tests/fuzz links libFuzzer into its targets
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "DWPLAN_FUZZ needs clang (libFuzzer), e.g. the fuzz preset")
+  endif()
+  target_compile_options(dwplan_build_flags INTERFACE -fsanitize=fuzzer-no-link,address,undefined
                          -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   target_link_options(dwplan_build_flags INTERFACE -fsanitize=address,undefined)
 endif()

@@ -39,7 +39,10 @@ void print_chain_summary(const ChainSummary& s) {
 }
 
 void run_chain(const ChainCommandOptions& o) {
-  const ChainSource source = load_chain_source(o.source, o.common.threads);
+  MemoryGuard guard("dwplan chain", o.common.max_memory);
+  ChainSourceOptions source_options = o.source;
+  source_options.memory_check = [&](const ChainShape& shape) { guard.check(chain_memory(shape)); };
+  const ChainSource source = load_chain_source(source_options, o.common.threads);
   const MarkovChain& chain = source.chain;
 
   const OutputDirectory out(o.common.out);
@@ -63,6 +66,7 @@ void run_chain(const ChainCommandOptions& o) {
                             {"chain", to_json(chain.summary)},
                             {"P_bytes", chain.P.nonZeros() * (sizeof(double) + sizeof(int)) +
                                             (chain.P.rows() + 1) * sizeof(int)},
+                            {"memory", guard.json()},
                             {"wall_seconds", elapsed_seconds()}};
   if (o.source.world.world == "fractal") summary["depth"] = o.source.world.fractal.depth;
   out.write_text("summary.json", summary.dump(2) + "\n");

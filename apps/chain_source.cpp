@@ -1,5 +1,6 @@
 #include "chain_source.hpp"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -82,9 +83,21 @@ ChainSource load_chain_source(const ChainSourceOptions& o, int threads) {
                    o.saved_chain << ": P.mtx is " << source.chain.P.rows() << " x "
                                  << source.chain.P.cols() << " but states.csv has "
                                  << source.chain.states.rows() << " states");
+    // The tree checks P itself, `solve` and `plan --tree` would not: a P edited or damaged
+    // by hand is refused here, naming the file.
+    try {
+      validate_transition_matrix(source.chain.P);
+    } catch (const InputError& e) {
+      throw InputError((dir / "P.mtx").string() + ": " + e.what());
+    }
     source.chain.summary.states = source.chain.P.rows();
     source.chain.summary.dim = source.chain.states.cols();
     source.chain.summary.nnz = source.chain.P.nonZeros();
+    if (o.memory_check)
+      o.memory_check({source.chain.P.rows(),
+                      static_cast<double>(source.chain.P.nonZeros()) /
+                          static_cast<double>(std::max<Eigen::Index>(source.chain.P.rows(), 1)),
+                      /*built=*/false});
     read_labels((dir / "labels.csv").string(), source.chain.P.rows(), source.room, source.group);
     source.dynamics = make_dynamics(o, static_cast<int>(source.chain.states.cols()));
     // A saved fractal chain: regenerate its world (cheap) so that tasks can use its goal, after
@@ -103,6 +116,10 @@ ChainSource load_chain_source(const ChainSourceOptions& o, int threads) {
   chain_options.threads = threads;
   chain_options.kde.threads = threads;
   source.dynamics = make_dynamics(o, static_cast<int>(source.world.states.cols()));
+  if (o.memory_check)
+    o.memory_check({source.world.states.rows(),
+                    estimate_nnz_per_row(source.world.states, *source.dynamics, chain_options),
+                    /*built=*/true});
   source.chain = build_markov_chain(source.world.states, *source.dynamics, source.world.world_ptr(),
                                     chain_options);
   if (source.world.fractal) {

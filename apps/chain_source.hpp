@@ -3,6 +3,7 @@
 // dynamics and chain options), or read back from a `dwplan chain` output directory (`--chain DIR`).
 #include <CLI/CLI.hpp>
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -10,6 +11,7 @@
 
 #include "dwplan/chain/dynamics.hpp"
 #include "dwplan/chain/markov_chain.hpp"
+#include "memory_estimate.hpp"
 #include "world_source.hpp"
 
 namespace dwplan::cli {
@@ -21,6 +23,10 @@ struct ChainSourceOptions {
   double sigma = 1.0;
   double gain = 9.81;
   std::string saved_chain;  ///< a `dwplan chain --out` directory to read instead of building
+  /// The command's memory guard (memory_estimate.hpp), called by load_chain_source with the
+  /// chain's shape once the states are known and before the chain is built (nonzeros per row
+  /// estimated), or once a saved chain is read (exact). May throw; unset = no call.
+  std::function<void(const ChainShape&)> memory_check;
 };
 
 /// Adds the world options and the chain options (--dynamics, --h, --sigma, --radius, ...).

@@ -22,6 +22,9 @@ void add_common_options(CLI::App& command, CommonOptions& options) {
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   command.add_flag("--quiet", options.quiet, "Print nothing but errors");
+  command.add_option("--max-memory", options.max_memory,
+                     "Refuse to start when the estimated peak memory exceeds this (e.g. 2GiB, "
+                     "512MiB; default: the machine's available memory; none = no check)");
 }
 
 nlohmann::json to_json(const ErrorStats& stats) {

@@ -12,14 +12,17 @@
 
 namespace dwplan::cli {
 
-/// Options every subcommand takes (--out, --threads, --quiet).
+/// Options every subcommand takes (--out, --threads, --quiet, --max-memory).
 struct CommonOptions {
   std::string out;
   int threads = 0;
   bool quiet = false;
+  /// The memory guard's limit (memory_estimate.hpp: parse_memory_size, memory_limit); "" = the
+  /// machine's MemAvailable only, "none" = no guard.
+  std::string max_memory;
 };
 
-/// Adds --out (required), --threads and --quiet to `command`.
+/// Adds --out (required), --threads, --quiet and --max-memory to `command`.
 void add_common_options(CLI::App& command, CommonOptions& options);
 
 nlohmann::json to_json(const ErrorStats& stats);

@@ -30,7 +30,11 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version exit 0; every refused option (unknown, unconvertible, out of a
+    // validator's range, missing) is bad input like any other: CLI11's message, status 2 rather
+    // than CLI11's own 105–109 (docs/design.md "Errors").
+    const int status = app.exit(e);
+    return status == 0 ? 0 : 2;
   } catch (const dwplan::InputError& e) {
     std::cerr << "dwplan: error: " << e.what() << "\n";
     return 2;

@@ -31,6 +31,7 @@
 #include "cli_common.hpp"
 #include "fractal_config.hpp"
 #include "fractal_run.hpp"
+#include "memory_estimate.hpp"
 #include "progress.hpp"
 
 namespace dwplan::cli {
@@ -48,6 +49,11 @@ void stage(FractalRun& run, Progress& progress, const std::string& name, const s
 
 void run_fractal(const CommonOptions& common, const FractalConfig& config,
                  const TreeFiles& tree_files) {
+  MemoryGuard guard("dwplan fractal", common.max_memory);  // before anything is created
+  std::int64_t states = config.samples_per_room;
+  for (int d = 0; d < config.depth; ++d) states *= 5;
+  guard.check(fractal_memory(states, fractal::tree_basis(config) == TreeBasis::localized,
+                             !tree_files.load.empty()));
   FractalRun run;
   run.config = config;
   run.common = common;
@@ -86,7 +92,9 @@ void run_fractal(const CommonOptions& common, const FractalConfig& config,
   stage(run, progress, "figures", config.format, [&] { fractal::write_figures(run); });
   stage(run, progress, "summary", "", [&] {
     fractal::write_values_csv(run);
-    run.out->write_text("summary.json", fractal::summary_json(run).dump(2) + "\n");
+    nlohmann::json summary = fractal::summary_json(run);
+    summary["memory"] = guard.json();
+    run.out->write_text("summary.json", summary.dump(2) + "\n");
   });
   if (!common.quiet) fractal::print_report(run);
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -256,6 +257,8 @@ void FractalConfig::apply_json(const nlohmann::json& object, const std::string& 
 }
 
 FractalConfig read_fractal_config(const std::string& path, FractalConfig base) {
+  DWPLAN_REQUIRE(!std::filesystem::is_directory(path),
+                 "--config " << path << ": is a directory, not a file");
   std::ifstream in(path);
   DWPLAN_REQUIRE(in.good(), "--config " << path << ": cannot open the file");
   std::stringstream text;
@@ -272,6 +275,8 @@ FractalConfig read_fractal_config(const std::string& path, FractalConfig base) {
     const std::size_t column = nl == std::string::npos ? at + 1 : at - nl;
     DWPLAN_REQUIRE(
         false, path << ":" << line << ":" << column << ": JSON syntax error (" << e.what() << ")");
+  } catch (const json::exception& e) {  // e.g. out_of_range.406 for a number like 1e999
+    DWPLAN_REQUIRE(false, path << ": invalid JSON (" << e.what() << ")");
   }
   base.apply_json(object, path);
   base.validate(path);

@@ -100,20 +100,17 @@ void run_plan(PlanCommandOptions o) {
                              << " holds a localized tree; the global planner needs the "
                                 "orthonormal tree for now (build it with `dwplan tree --basis "
                                 "orthonormal`)");
-  const ChainSource source = load_chain_source(o.problem.source, o.common.threads);
+  MemoryGuard guard("dwplan plan", o.common.max_memory);
+  ChainSourceOptions source_options = o.problem.source;
+  source_options.memory_check = [&](const ChainShape& shape) {
+    guard.check(plan_memory(shape, !o.tree_file.empty()));
+  };
+  const ChainSource source = load_chain_source(source_options, o.common.threads);
   const TransitionMatrix& P = source.chain.P;
+  const Task task = make_task(o.problem, source);  // before the tree: a bad task fails fast
 
   DiffusionWaveletTree tree;
-  if (!o.tree_file.empty()) {
-    tree = load_tree_for(o.tree_file, P);
-  } else {
-    TreeOptions tree_options = o.tree;
-    tree_options.engine = kernels::qr_engine_from_string(o.engine);
-    tree_options.threads = o.common.threads;
-    const Eigen::MatrixXd coordinates = source.chain.states;
-    tree = DiffusionWaveletTree::build(P, tree_options, &coordinates);
-  }
-  const Task task = make_task(o.problem, source);
+  if (!o.tree_file.empty()) tree = load_tree_for(o.tree_file, P);
 
   // The exact baseline (shift-invert, with fallbacks; see cli_common.hpp), balanced when needed.
   const Eigen::VectorXd q_weights = task.weights();
@@ -132,6 +129,13 @@ void run_plan(PlanCommandOptions o) {
   const EigenResult& exact = solution.plain;
   const double exact_lambda = solution.lambda;
   const Eigen::VectorXd exact_z = reference_desirability(solution);
+  if (o.tree_file.empty()) {  // built after the checks of the reference, the longer step
+    TreeOptions tree_options = o.tree;
+    tree_options.engine = kernels::qr_engine_from_string(o.engine);
+    tree_options.threads = o.common.threads;
+    const Eigen::MatrixXd coordinates = source.chain.states;
+    tree = DiffusionWaveletTree::build(P, tree_options, &coordinates);
+  }
 
   o.planner.threads = o.common.threads;
   o.planner.solver = o.level_solver == "arnoldi" ? LevelSolver::arnoldi : LevelSolver::power;
@@ -141,18 +145,21 @@ void run_plan(PlanCommandOptions o) {
   const std::vector<LevelAccuracy> table =
       plan_accuracy(tree, P, task, plan, exact_lambda, exact_z, o.planner);
 
+  // Checked before the first file is written, so that a refused run leaves DIR as it was.
+  std::vector<int> levels = o.write_levels;
+  if (levels.empty())
+    for (int j = plan.level; j <= plan.coarsest; ++j) levels.push_back(j);
+  for (int j : levels)
+    DWPLAN_REQUIRE(j >= plan.level && j <= plan.coarsest,
+                   "--write-levels: level " << j << " was not solved (levels " << plan.level
+                                            << " … " << plan.coarsest << ")");
+
   const OutputDirectory out(o.common.out);
   const nlohmann::json files =
       write_value_files(out, solution.v, solution.balanced ? nullptr : &exact.z);
   write_column(out, "q.csv", "q", task.q);
   nlohmann::json rows = to_json(table);
-  std::vector<int> levels = o.write_levels;
-  if (levels.empty())
-    for (int j = plan.level; j <= plan.coarsest; ++j) levels.push_back(j);
   for (int j : levels) {
-    DWPLAN_REQUIRE(j >= plan.level && j <= plan.coarsest,
-                   "--write-levels: level " << j << " was not solved (levels " << plan.level
-                                            << " … " << plan.coarsest << ")");
     const FlooredDesirability fz =
         apply_nonpositive_policy(o.planner.nonpositive_policy, P, q_weights, plan.at(j).lambda,
                                  unpack_to_states(tree, j, plan.at(j).w), o.planner.z_floor);
@@ -202,6 +209,7 @@ void run_plan(PlanCommandOptions o) {
       {"tree_levels", tree.levels()},
       {"levels", rows},
       {"stationary_refinement", refined},
+      {"memory", guard.json()},
       {"wall_seconds", elapsed_seconds()}};
   out.write_text("summary.json", summary.dump(2) + "\n");
 

@@ -20,7 +20,8 @@ struct ProblemOptions {
 void add_problem_options(CLI::App& command, ProblemOptions& options);
 
 /// The task of --task FILE.json on the chain's states, or the fractal world's goal task (q = 0 in
-/// the goal disk, 1 elsewhere). InputError when there is neither.
+/// the goal disk, 1 elsewhere). InputError when there is neither, or when some state cannot reach
+/// the goal (the states of least q) along P: a disconnected world, whose values would be infinite.
 Task make_task(const ProblemOptions& options, const ChainSource& source);
 
 }  // namespace dwplan::cli

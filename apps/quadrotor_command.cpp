@@ -51,6 +51,7 @@
 #include "dwplan/quadrotor/quadrotor_tasks.hpp"
 #include "dwplan/quadrotor/reduced_quadrotor.hpp"
 #include "dwplan/tree/localized_tree.hpp"
+#include "memory_estimate.hpp"
 #include "plot/plot.hpp"
 #include "progress.hpp"
 #include "quadrotor_figures.hpp"
@@ -435,6 +436,8 @@ void print_report(const QuadrotorRunState& run) {
 
 void run_quadrotor(const CommonOptions& common, const QuadrotorConfig& config) {
   config.validate();
+  MemoryGuard guard("dwplan quadrotor", common.max_memory);  // before anything is created
+  guard.check(quadrotor_memory());
   QuadrotorRunState run;
   run.config = config;
   run.common = common;
@@ -447,8 +450,11 @@ void run_quadrotor(const CommonOptions& common, const QuadrotorConfig& config) {
   stage(run, progress, "control", std::to_string(config.runs) + " runs x " + n_plans,
         [&] { run_closed_loops(run); });
   stage(run, progress, "figures", config.format, [&] { write_figures(run); });
-  stage(run, progress, "summary", "",
-        [&] { run.out->write_text("summary.json", summary_json(run).dump(2) + "\n"); });
+  stage(run, progress, "summary", "", [&] {
+    nlohmann::json summary = summary_json(run);
+    summary["memory"] = guard.json();
+    run.out->write_text("summary.json", summary.dump(2) + "\n");
+  });
   if (!common.quiet) print_report(run);
 }
 

@@ -21,6 +21,7 @@
 #include "dwplan/planning/linear_operator.hpp"
 #include "dwplan/planning/perron_solvers.hpp"
 #include "problem_options.hpp"
+#include "progress.hpp"
 #include "value_output.hpp"
 
 namespace dwplan::cli {
@@ -67,8 +68,17 @@ void run_solve(const SolveCommandOptions& o) {
   DWPLAN_REQUIRE(o.certificate_tolerance > 0 && std::isfinite(o.certificate_tolerance),
                  "--certificate-tolerance = " << o.certificate_tolerance << " must be > 0");
 
+  MemoryGuard guard("dwplan solve", o.common.max_memory);
+  ChainSourceOptions source_options = o.problem.source;
+  source_options.memory_check = [&](const ChainShape& shape) {
+    guard.check(solve_memory(
+        shape, solver == PerronSolver::shift_invert || solver == PerronSolver::lanczos));
+  };
+  // A heartbeat on a terminal (progress.hpp): large balanced solves take minutes.
+  Progress progress({{"chain", 1}, {"solve", 5}}, o.common.quiet);
+  progress.begin("chain", o.problem.source.saved_chain.empty() ? "building" : "reading");
   const auto chain_start = std::chrono::steady_clock::now();
-  const ChainSource source = load_chain_source(o.problem.source, o.common.threads);
+  const ChainSource source = load_chain_source(source_options, o.common.threads);
   const TransitionMatrix& P = source.chain.P;
   const Task task = make_task(o.problem, source);
   const double chain_seconds =
@@ -78,11 +88,14 @@ void run_solve(const SolveCommandOptions& o) {
   eigen.tolerance = o.tolerance;
   eigen.max_iterations = o.max_iterations;
   eigen.validate(P.rows());
+  progress.begin("solve",
+                 std::string(to_string(solver)) + ", " + std::to_string(P.rows()) + " states");
   const Eigen::VectorXd weights = task.weights();  // QPOperator keeps a reference
   const QPOperator qp(P, weights, o.common.threads);
   EigenResult plain = solve_perron(solver, qp, eigen);
   const FullSolution s = complete_solution(mode, solver, std::move(plain), P, task, eigen,
                                            o.certificate_tolerance, o.common.threads);
+  progress.end();
   if (s.v.size() == 0)
     throw std::runtime_error(std::string("solver ") + to_string(solver) + ": " +
                              to_string(s.status) + ": " + s.message +
@@ -133,11 +146,20 @@ void run_solve(const SolveCommandOptions& o) {
       {"files", files},
       {"blas", blas_json(blas)},
       {"chain_seconds", chain_seconds},
+      {"memory", guard.json()},
       {"wall_seconds", elapsed_seconds()}};
   out.write_text("summary.json", summary.dump(2) + "\n");
 
   if (!s.plain.ok() || s.status != EigenStatus::converged)
     std::cerr << "dwplan solve: warning: " << to_string(s.status) << ": " << s.message << "\n";
+  // --balanced off on a task whose z = e^-v spans more than the solve resolves (or underflows):
+  // the plain solve converged, but its far values are noise; summary.json says so too
+  // (balancing.needs_balancing, the certificate).
+  if (s.needs_balancing && !s.balanced)
+    std::cerr << "dwplan solve: warning: the plain solution does not resolve z = e^-v (min z below "
+              << resolve_threshold(o.tolerance) << " max z): v is unreliable far from the goal "
+              << "(certificate max |r| " << s.certificate.max_abs
+              << "); run with --balanced auto or on\n";
   if (!o.common.quiet) {
     std::cout << "solve: " << P.rows() << " states, " << to_string(solver) << ": "
               << to_string(p.status) << ", lambda " << std::setprecision(12) << p.lambda

@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 
 #include "dwplan/error.hpp"
@@ -40,12 +41,17 @@ Eigen::VectorXd vector_at(const json& node, const std::string& key, std::int64_t
 }  // namespace
 
 Task read_task_file(const std::string& path, const StateSet& states, double h) {
+  // A directory opens as a stream but throws std::ios_base::failure on the first read.
+  DWPLAN_REQUIRE(!std::filesystem::is_directory(path),
+                 "task file '" << path << "' is a directory, not a file");
   std::ifstream in(path);
   DWPLAN_REQUIRE(in.good(), "cannot open task file '" << path << "'");
   json root;
   try {
     root = json::parse(in);
   } catch (const json::parse_error& e) {
+    throw InputError(path + ": invalid JSON: " + e.what());
+  } catch (const json::exception& e) {  // e.g. out_of_range.406 for a number like 1e400
     throw InputError(path + ": invalid JSON: " + e.what());
   }
   DWPLAN_REQUIRE(root.is_object(), path << ": expected a JSON object");
@@ -84,6 +90,7 @@ Task read_task_file(const std::string& path, const StateSet& states, double h) {
                      where << ": expected an object with a string 'type' (disk or box)");
       const std::string type = region["type"].get<std::string>();
       const double cost = number_at(region, "cost", where);
+      std::int64_t covered = 0;
       if (type == "disk") {
         const Eigen::VectorXd center = vector_at(region, "center", d, where);
         const double radius = number_at(region, "radius", where);
@@ -92,6 +99,7 @@ Task read_task_file(const std::string& path, const StateSet& states, double h) {
           if (!assigned[i] && (states.row(i).transpose() - center).norm() <= radius) {
             task.q[i] = cost;
             assigned[i] = 1;
+            ++covered;
           }
         }
       } else if (type == "box") {
@@ -106,11 +114,17 @@ Task read_task_file(const std::string& path, const StateSet& states, double h) {
           if (!assigned[i] && (x.array() >= lo.array()).all() && (x.array() <= hi.array()).all()) {
             task.q[i] = cost;
             assigned[i] = 1;
+            ++covered;
           }
         }
       } else {
         throw InputError(where + ".type: unknown region type '" + type + "' (disk or box)");
       }
+      // A region without states (a goal inside a wall, outside the bounds or between the samples)
+      // would be silently ignored, the task planned without its goal.
+      DWPLAN_REQUIRE(covered > 0, where << ": covers none of the " << n
+                                        << " states not assigned to an earlier region (outside "
+                                           "the free space or the sampled states?)");
     }
   }
   task.validate(n);

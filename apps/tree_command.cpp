@@ -18,6 +18,7 @@
 #include "dwplan/tree/localization.hpp"
 #include "dwplan/tree/localized_tree.hpp"
 #include "dwplan/tree/tree_io.hpp"
+#include "progress.hpp"
 
 namespace dwplan::cli {
 namespace {
@@ -241,9 +242,21 @@ void run_tree(const TreeCommandOptions& o) {
                    option->get_name()
                        << " applies to --basis " << to_string(only) << " only (this run builds the "
                        << to_string(basis) << " tree)");
-  const ChainSource source = load_chain_source(o.source, o.common.threads);
+  MemoryGuard guard("dwplan tree", o.common.max_memory);
+  ChainSourceOptions source_options = o.source;
+  source_options.memory_check = [&](const ChainShape& shape) {
+    guard.check(tree_memory(shape, basis == TreeBasis::localized));
+  };
+  // A heartbeat on a terminal (progress.hpp): the tree of a large chain takes minutes.
+  Progress progress({{"chain", 1}, {"tree", 20}}, o.common.quiet);
+  progress.begin("chain", o.source.saved_chain.empty() ? "building" : "reading");
+  const ChainSource source = load_chain_source(source_options, o.common.threads);
+  progress.begin("tree", std::string(to_string(basis)) + " basis, " +
+                             std::to_string(source.chain.P.rows()) + " states");
   nlohmann::json summary =
       basis == TreeBasis::localized ? localized_tree(o, source) : orthonormal_tree(o, source);
+  progress.end();
+  summary["memory"] = guard.json();
   summary["wall_seconds"] = elapsed_seconds();
   const OutputDirectory out(o.common.out);
   out.write_text("summary.json", summary.dump(2) + "\n");

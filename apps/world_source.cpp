@@ -1,8 +1,20 @@
 #include "world_source.hpp"
 
+#include <filesystem>
+
 #include "dwplan/error.hpp"
 
 namespace dwplan::cli {
+namespace {
+
+// A directory opens as a stream and reads as an empty file: say what it is instead of reporting a
+// syntax error at 1:1 or "no states".
+void require_not_directory(const std::string& path, const char* option) {
+  DWPLAN_REQUIRE(!std::filesystem::is_directory(path),
+                 option << " " << path << ": is a directory, not a file");
+}
+
+}  // namespace
 
 void add_world_source_options(CLI::App& command, WorldSourceOptions& options) {
   command.add_option("--world", options.world, "'fractal' or a world JSON file")
@@ -30,13 +42,19 @@ WorldSource load_world_source(const WorldSourceOptions& options) {
     source.world = source.fractal->world;
     source.states = source.fractal->states;
   } else {
+    require_not_directory(options.world, "--world");
     source.world = load_world(options.world);
     if (options.points.empty()) {
       DWPLAN_REQUIRE(options.samples > 0, "--samples must be positive, got " << options.samples);
-      source.states = sample_free_states(*source.world, options.samples, options.fractal.seed);
+      try {
+        source.states = sample_free_states(*source.world, options.samples, options.fractal.seed);
+      } catch (const InputError& e) {  // e.g. no free space: say which world
+        throw InputError("--world " + options.world + ": " + e.what());
+      }
     }
   }
   if (!options.points.empty()) {
+    require_not_directory(options.points, "--points");
     source.states = read_states(options.points);
     DWPLAN_REQUIRE(source.states.cols() == source.world->dim(),
                    options.points << ": states have dimension " << source.states.cols()

@@ -132,6 +132,38 @@ add_test(NAME cli_tests
                  -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.cmake)
 
+# The bad-input table (issue 16): every case of bad_inputs/cases.tsv exits with status 2, names
+# the file/field/value at fault and leaves the output directory as it was; docs/bad_inputs.md is
+# generated from the same list (scripts/bad_input_table.sh) and must be up to date.
+add_test(NAME cli_bad_inputs
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bad_inputs/run_cases.sh $<TARGET_FILE:dwplan_cli>
+                 ${CMAKE_CURRENT_BINARY_DIR}/bad_inputs_work)
+add_test(NAME bad_inputs_doc COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/bad_input_table.sh --check)
+
+# Resource guards and fault injection (issue 16): atomic outputs, the memory guard, SIGINT/SIGTERM
+# and injected output faults on the real tool, numerical failures as statuses.
+dwplan_add_test(atomic_output_tests SOURCES atomic_output_test.cpp LIBS dwplan_io)
+dwplan_add_test(numerics_status_tests
+  SOURCES numerics_status_test.cpp
+  LIBS dwplan_planning dwplan_tree dwplan_chain)
+if(DWPLAN_SANITIZE)
+  set(DWPLAN_INTERRUPT_LIMIT 3)  # seconds from the signal to the exit (Release: 1)
+else()
+  set(DWPLAN_INTERRUPT_LIMIT 1)
+endif()
+add_test(NAME cli_memory_guard
+         COMMAND ${CMAKE_COMMAND} -DDWPLAN=$<TARGET_FILE:dwplan_cli>
+                 -DWORK=${CMAKE_CURRENT_BINARY_DIR}/memory_guard_work
+                 -DSANITIZED=${DWPLAN_SANITIZE}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/memory_guard_test.cmake)
+add_test(NAME cli_interrupt
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/interrupt_test.sh $<TARGET_FILE:dwplan_cli>
+                 ${CMAKE_CURRENT_BINARY_DIR}/interrupt_work ${DWPLAN_INTERRUPT_LIMIT})
+add_test(NAME cli_fault_injection
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fault_injection_test.sh $<TARGET_FILE:dwplan_cli>
+                 ${CMAKE_CURRENT_BINARY_DIR}/fault_injection_work 16)
+set_tests_properties(cli_memory_guard cli_interrupt cli_fault_injection PROPERTIES TIMEOUT 600)
+
 # The user's examples (examples/, a standalone find_package project) built in the main build
 # too, so a broken example fails the normal build, and run on their small default sizes.
 foreach(example fractal_pipeline kronecker_model)
@@ -162,3 +194,6 @@ if(NOT DWPLAN_SANITIZE)
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
   set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 600)
 endif()
+
+# Fuzz targets of the input parsers and their replay tests fuzz_replay_* (docs/fuzzing.md).
+add_subdirectory(fuzz)

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <fstream>
 #include <istream>
+#include <limits>
 #include <ostream>
 #include <sstream>
 #include <vector>
@@ -14,6 +15,9 @@
 
 namespace dwplan {
 namespace {
+
+/// Rows or columns beyond the entry count that a file may declare (empty ones: 4 bytes each).
+constexpr long kMaxEmptyDim = 1L << 24;
 
 std::string lowercase(std::string text) {
   std::transform(text.begin(), text.end(), text.begin(),
@@ -60,12 +64,30 @@ SparseRowMatrix read_matrix_market(std::istream& in, const std::string& source) 
     std::istringstream size_line(line);
     DWPLAN_REQUIRE(size_line >> rows >> cols >> entries && rows >= 0 && cols >= 0 && entries >= 0,
                    source << ":" << line_number << ": bad size line '" << line << "'");
+    // Eigen stores indices as int (and rows + 1 offsets): the largest size it can hold.
+    constexpr long kMaxDim = std::numeric_limits<int>::max() - 1;
+    DWPLAN_REQUIRE(rows <= kMaxDim && cols <= kMaxDim,
+                   source << ":" << line_number << ": size " << rows << " x " << cols
+                          << " exceeds the limit of " << kMaxDim << " rows and columns");
+    DWPLAN_REQUIRE(static_cast<double>(entries) <= static_cast<double>(rows) * cols,
+                   source << ":" << line_number << ": " << entries << " entries do not fit in "
+                          << rows << " x " << cols);
+    // Every row and column costs memory even when empty: bound the empty ones, so that a short
+    // file cannot demand gigabytes (a chain's P has an entry in every row).
+    DWPLAN_REQUIRE(rows <= entries + kMaxEmptyDim && cols <= entries + kMaxEmptyDim,
+                   source << ":" << line_number << ": size " << rows << " x " << cols << " with "
+                          << entries << " entries: at most entries + " << kMaxEmptyDim
+                          << " rows and columns are accepted");
+    DWPLAN_REQUIRE(!symmetric || rows == cols, source << ":" << line_number
+                                                      << ": a symmetric matrix must be square, got "
+                                                      << rows << " x " << cols);
     break;
   }
   DWPLAN_REQUIRE(rows >= 0, source << ": missing size line");
 
   std::vector<Eigen::Triplet<double>> triplets;
-  triplets.reserve(static_cast<std::size_t>(symmetric ? 2 * entries : entries));
+  // Grows with the entries actually read, not with the count the size line claims.
+  triplets.reserve(static_cast<std::size_t>(std::min(entries, 1L << 16)));
   long read = 0;
   while (read < entries && std::getline(in, line)) {
     ++line_number;
@@ -80,6 +102,10 @@ SparseRowMatrix read_matrix_market(std::istream& in, const std::string& source) 
                           << rows << " x " << cols);
     DWPLAN_REQUIRE(std::isfinite(value),
                    source << ":" << line_number << ": non-finite value '" << line << "'");
+    DWPLAN_REQUIRE(!symmetric || r >= c, source << ":" << line_number << ": entry (" << r << ", "
+                                                << c
+                                                << ") above the diagonal of a symmetric matrix "
+                                                   "(only the lower triangle is stored)");
     triplets.emplace_back(r - 1, c - 1, value);
     if (symmetric && r != c) triplets.emplace_back(c - 1, r - 1, value);
     ++read;
@@ -87,8 +113,15 @@ SparseRowMatrix read_matrix_market(std::istream& in, const std::string& source) 
   DWPLAN_REQUIRE(read == entries, source << ": expected " << entries << " entries, found " << read
                                          << " (truncated file?)");
   SparseRowMatrix matrix(rows, cols);
-  matrix.setFromTriplets(triplets.begin(), triplets.end());
+  matrix.setFromTriplets(triplets.begin(), triplets.end());  // sums repeated entries
   matrix.makeCompressed();
+  for (Eigen::Index r = 0; r < matrix.outerSize(); ++r) {
+    for (SparseRowMatrix::InnerIterator it(matrix, r); it; ++it) {
+      DWPLAN_REQUIRE(std::isfinite(it.value()), source << ": the repeated entries at (" << r + 1
+                                                       << ", " << it.col() + 1
+                                                       << ") sum to a non-finite value");
+    }
+  }
   return matrix;
 }
 

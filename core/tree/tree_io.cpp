@@ -3,12 +3,14 @@
 // payload. The localized tree's payload: localized_tree_io.cpp.
 #include "dwplan/tree/tree_io.hpp"
 
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iterator>
 
 #include "dwplan/error.hpp"
+#include "dwplan/io/atomic_output.hpp"
 #include "tree_file_codec.hpp"
 
 namespace dwplan {
@@ -69,6 +71,11 @@ SparseMatrixD TreeFileReader::get_matrix() {
   for (int i : inner)
     DWPLAN_REQUIRE(i >= 0 && i < rows, "tree file " << path_ << ": row index " << i
                                                     << " out of range [0, " << rows << ")");
+  // dwplan never writes NaN or Inf; one in a file (crafted, or a checksum collision) would reach
+  // the planners' products and exponentials, and from there a written plan.
+  for (std::size_t k = 0; k < values.size(); ++k)
+    DWPLAN_REQUIRE(std::isfinite(values[k]), "tree file " << path_ << ": non-finite value "
+                                                          << values[k] << " in a stored matrix");
   SparseMatrixD M(rows, cols);
   M.reserve(static_cast<Eigen::Index>(inner.size()));
   for (std::int64_t c = 0; c < cols; ++c) {
@@ -87,21 +94,15 @@ void write_tree_file(const std::string& path, const std::string& payload,
                      std::uint64_t fingerprint) {
   const std::uint64_t size = payload.size();
   const std::uint64_t checksum = fnv1a(payload.data(), payload.size());
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    DWPLAN_REQUIRE(out.good(), "tree file " << path << ": cannot open " << tmp << " for writing");
+  // Hidden temporary, fsync, rename; removed on failure and on SIGINT/SIGTERM (atomic_output.hpp).
+  write_file_atomically(path, [&](std::ostream& out) {
     out.write(kMagic, sizeof(kMagic));
     out.write(reinterpret_cast<const char*>(&kTreeFileVersion), sizeof(kTreeFileVersion));
     out.write(reinterpret_cast<const char*>(&size), sizeof(size));
     out.write(reinterpret_cast<const char*>(&fingerprint), sizeof(fingerprint));
     out.write(reinterpret_cast<const char*>(&checksum), sizeof(checksum));
     out.write(payload.data(), static_cast<std::streamsize>(payload.size()));
-    out.flush();
-    DWPLAN_REQUIRE(out.good(), "tree file " << path << ": write to " << tmp << " failed");
-  }
-  DWPLAN_REQUIRE(std::rename(tmp.c_str(), path.c_str()) == 0,
-                 "tree file " << path << ": cannot rename " << tmp << " into place");
+  });
 }
 
 TreeFileContents read_tree_file(const std::string& path, TreeBasis expected,

@@ -14,7 +14,8 @@
 // levels on: 205 MB at 2,500 states).
 // Every failure is an InputError naming the file and what is wrong: missing file, wrong magic,
 // unsupported version (versions 1 and 2: "rebuild the tree with this dwplan"), truncated file,
-// checksum mismatch (corruption), the other basis kind (naming the kind the file holds and the
+// checksum mismatch (corruption), a malformed payload (sizes, indices, a NaN or Inf in a stored
+// matrix), the other basis kind (naming the kind the file holds and the
 // `dwplan tree --basis` option that builds the wanted one), or a chain fingerprint different from
 // the expected one.
 #include <cstdint>
