@@ -17,12 +17,10 @@
 #include "dwplan/planning/galerkin_planner.hpp"
 #include "dwplan/planning/plan_assembly.hpp"
 #include "dwplan/quadrotor/kronecker_planner.hpp"
+#include "sweep_options_check.hpp"
 
 namespace dwplan {
 namespace {
-
-// As kronecker_planner.cpp: largest explicit M (|X| × |X| doubles).
-constexpr std::int64_t kExplicitMax = 20000;
 
 // Checks 2 or 3 subspaces with trees of their chains' sizes; returns the common levels.
 int check_subspaces(const char* what, const std::vector<LocalizedKroneckerSubspace>& subspaces) {
@@ -128,31 +126,9 @@ KroneckerGalerkinPencil kronecker_galerkin_pencil(
 }
 
 void KroneckerGalerkinOptions::validate(int levels) const {
-  const int last = coarsest < 0 ? levels : coarsest;
-  DWPLAN_REQUIRE(coarsest >= -1 && coarsest <= levels,
-                 "KroneckerGalerkinOptions.coarsest = " << coarsest << " must be -1 or in [0, "
-                                                        << levels
-                                                        << "] (the trees' common levels)");
-  DWPLAN_REQUIRE(
-      level >= 0 && level <= last,
-      "KroneckerGalerkinOptions.level = " << level << " must be in [0, coarsest = " << last << "]");
-  DWPLAN_REQUIRE(
-      dense_max_size >= 0 && dense_max_size <= 3000,
-      "KroneckerGalerkinOptions.dense_max_size = " << dense_max_size << " must be in [0, 3000]");
-  DWPLAN_REQUIRE(explicit_max_size >= 0 && explicit_max_size <= kExplicitMax,
-                 "KroneckerGalerkinOptions.explicit_max_size = " << explicit_max_size
-                                                                 << " must be in [0, 20000]");
-  DWPLAN_REQUIRE(std::isfinite(tolerance) && tolerance > 0,
-                 "KroneckerGalerkinOptions.tolerance = " << tolerance << " must be > 0");
-  DWPLAN_REQUIRE(max_iterations >= 1,
-                 "KroneckerGalerkinOptions.max_iterations = " << max_iterations << " must be >= 1");
-  DWPLAN_REQUIRE(krylov_dimension >= 0, "KroneckerGalerkinOptions.krylov_dimension = "
-                                            << krylov_dimension << " must be >= 0");
+  detail::validate_sweep_options(*this, levels, "KroneckerGalerkinOptions");
   DWPLAN_REQUIRE(gram_cutoff >= 0 && gram_cutoff < 1,
                  "KroneckerGalerkinOptions.gram_cutoff = " << gram_cutoff << " must be in [0, 1)");
-  DWPLAN_REQUIRE(z_floor > 0 && z_floor < 1,
-                 "KroneckerGalerkinOptions.z_floor = " << z_floor << " must be in (0, 1)");
-  DWPLAN_REQUIRE(threads >= 0, "KroneckerGalerkinOptions.threads = " << threads << " must be >= 0");
 }
 
 PlanResult plan_kronecker_galerkin(const std::vector<LocalizedKroneckerSubspace>& subspaces,

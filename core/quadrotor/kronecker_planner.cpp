@@ -12,6 +12,7 @@
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/parallel.hpp"
 #include "dwplan/planning/plan_assembly.hpp"
+#include "sweep_options_check.hpp"
 
 namespace dwplan {
 namespace {
@@ -19,7 +20,7 @@ namespace {
 // Stored densely when more than this fraction of the entries is nonzero.
 constexpr double kDenseFraction = 0.3;
 // Largest explicit M (|X| × |X| doubles: 3.2 GB) and largest slice storage (1 GB).
-constexpr std::int64_t kExplicitMax = 20000;
+constexpr std::int64_t kExplicitMax = detail::kKroneckerExplicitMax;
 constexpr std::int64_t kSliceMax = std::int64_t{1} << 27;
 
 KroneckerFactor make_factor(const SparseMatrixD& m) {
@@ -359,28 +360,7 @@ void KroneckerCompressedOperator::perform_op(const double* x, double* y) const {
 }
 
 void KroneckerPlannerOptions::validate(int levels) const {
-  const int last = coarsest < 0 ? levels : coarsest;
-  DWPLAN_REQUIRE(coarsest >= -1 && coarsest <= levels,
-                 "KroneckerPlannerOptions.coarsest = " << coarsest << " must be -1 or in [0, "
-                                                       << levels << "] (the trees' common levels)");
-  DWPLAN_REQUIRE(
-      level >= 0 && level <= last,
-      "KroneckerPlannerOptions.level = " << level << " must be in [0, coarsest = " << last << "]");
-  DWPLAN_REQUIRE(
-      dense_max_size >= 0 && dense_max_size <= 3000,
-      "KroneckerPlannerOptions.dense_max_size = " << dense_max_size << " must be in [0, 3000]");
-  DWPLAN_REQUIRE(explicit_max_size >= 0 && explicit_max_size <= kExplicitMax,
-                 "KroneckerPlannerOptions.explicit_max_size = " << explicit_max_size
-                                                                << " must be in [0, 20000]");
-  DWPLAN_REQUIRE(std::isfinite(tolerance) && tolerance > 0,
-                 "KroneckerPlannerOptions.tolerance = " << tolerance << " must be > 0");
-  DWPLAN_REQUIRE(max_iterations >= 1,
-                 "KroneckerPlannerOptions.max_iterations = " << max_iterations << " must be >= 1");
-  DWPLAN_REQUIRE(krylov_dimension >= 0, "KroneckerPlannerOptions.krylov_dimension = "
-                                            << krylov_dimension << " must be >= 0");
-  DWPLAN_REQUIRE(z_floor > 0 && z_floor < 1,
-                 "KroneckerPlannerOptions.z_floor = " << z_floor << " must be in (0, 1)");
-  DWPLAN_REQUIRE(threads >= 0, "KroneckerPlannerOptions.threads = " << threads << " must be >= 0");
+  detail::validate_sweep_options(*this, levels, "KroneckerPlannerOptions");
 }
 
 PlanResult plan_kronecker(const std::vector<KroneckerSubspace>& subspaces, const Task& task,
