@@ -16,7 +16,7 @@
 //   planner balancing its pencils, GalerkinPlannerOptions::balanced): plan_galerkin at (a) the room
 //   level (first level with n_j ≤ 2 × rooms) and (b) the level nearest 4 bases per room (|n_j − 4
 //   rooms| minimal, the finer on a tie); time per task = the whole plan_galerkin call (M_l … M_J,
-//   solves, unpacking ẑ, completion): everything that depends on q.
+//   solves, unpacking ẑ, the goal eigenvalue, completion): everything that depends on q.
 // BM_Summary/<d>: the fastest baseline converged on every task it ran (the baseline), speed ratios
 //   (baseline mean time / planner mean time), and tree build + all tasks vs all baseline solves
 //   (tree_plus_tasks_<tag>_s vs baseline_all_tasks_s; _ratio = baseline / tree + planner).
@@ -443,12 +443,15 @@ void BM_Planner(benchmark::State& state, int depth, const std::string& row) {
               {"solve_seconds", times.solve_seconds},
               {"unpack_seconds", times.unpack_seconds},
               {"completion_seconds", times.completion_seconds},
+              {"goal_eigenvalue_seconds", times.goal_eigenvalue_seconds},
+              {"goal_eigenvalue_states", times.goal_eigenvalue_states},
               {"region_rows", times.region_rows}});
       sum.form_seconds += times.form_seconds;
       sum.recursion_seconds += times.recursion_seconds;
       sum.solve_seconds += times.solve_seconds;
       sum.unpack_seconds += times.unpack_seconds;
       sum.completion_seconds += times.completion_seconds;
+      sum.goal_eigenvalue_seconds += times.goal_eigenvalue_seconds;
       outs.push_back(std::move(o));
     }
     state.SetIterationTime(set_counters(state, outs));
@@ -461,6 +464,7 @@ void BM_Planner(benchmark::State& state, int depth, const std::string& row) {
   state.counters["solve_s"] = sum.solve_seconds / n;
   state.counters["unpack_s"] = sum.unpack_seconds / n;
   state.counters["completion_s"] = sum.completion_seconds / n;
+  state.counters["goal_lambda_s"] = sum.goal_eigenvalue_seconds / n;
   f.results["planner/" + row] = outs;
 }
 #endif

@@ -67,6 +67,7 @@ void GalerkinPlannerOptions::validate(const LocalizedTree& tree, int level) cons
                  "GalerkinPlannerOptions.initial_value has "
                      << initial_value.size() << " entries (finite) , the tree has " << tree.states()
                      << " states (or leave it empty)");
+  goal_eigenvalue_options.validate();
   DWPLAN_REQUIRE(balance_rounds >= 1,
                  "GalerkinPlannerOptions.balance_rounds = " << balance_rounds << " must be >= 1");
   DWPLAN_REQUIRE(std::isfinite(balance_range) && balance_range > 0,
@@ -303,6 +304,22 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
   auto tu = std::chrono::steady_clock::now();
   const Eigen::SparseMatrix<double, Eigen::RowMajor>& phi_rows = ops.scaling_rows();
   const Eigen::Index N = tree.states();
+  // λ for the completion and the result (GalerkinPlannerOptions::goal_eigenvalue): the goal's
+  // Dirichlet problems, seeded at the states of least v̂.
+  auto use_goal_eigenvalue = [&](const std::vector<Eigen::Index>& seeds,
+                                 const Eigen::VectorXd& z_start) {
+    if (!options.goal_eigenvalue || seeds.empty()) return;
+    const GoalEigenvalue g =
+        goal_region_eigenvalue(P, weights, seeds, options.goal_eigenvalue_options, z_start);
+    tm.goal_eigenvalue_seconds = g.seconds;
+    tm.goal_eigenvalue_states = g.states;
+    if (g.converged && g.lambda > 0) {
+      result.lambda = g.lambda;
+    } else {
+      result.message += (result.message.empty() ? "" : "; ") +
+                        std::string("goal eigenvalue not used: ") + g.message;
+    }
+  };
   if (!balanced) {
     const Eigen::VectorXd& wl = w_next;
     Eigen::VectorXd z_raw(N);
@@ -316,6 +333,15 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     });
     z_raw = detail::usable_desirability(std::move(z_raw), result);
     tm.unpack_seconds = detail::seconds_since(tu);
+    if (options.goal_eigenvalue) {
+      // The seeds: ẑ within a factor e of its largest (after the completion's sign fix).
+      const double sign = z_raw.sum() < 0 ? -1.0 : 1.0;
+      const double top = (sign * z_raw).maxCoeff();
+      std::vector<Eigen::Index> seeds;
+      for (Eigen::Index n = 0; n < N; ++n)
+        if (top > 0 && sign * z_raw[n] >= std::exp(-1.0) * top) seeds.push_back(n);
+      use_goal_eigenvalue(seeds, (sign * z_raw).cwiseMax(0.0));
+    }
     auto tp = std::chrono::steady_clock::now();
     detail::store_desirability(result, options.nonpositive_policy, P, weights, result.lambda, z_raw,
                                options.z_floor);
@@ -348,6 +374,14 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     }
     v0.array() -= v0.minCoeff();
     tm.unpack_seconds = detail::seconds_since(tu);
+    if (options.goal_eigenvalue) {
+      std::vector<Eigen::Index> seeds;
+      for (Eigen::Index n = 0; n < N; ++n)
+        if (z_tilde[n] > 0 && v0[n] <= 1.0) seeds.push_back(n);
+      Eigen::VectorXd z_start(N);  // e^{−v̂} on the rows with a positive sum (underflow is fine)
+      for (Eigen::Index n = 0; n < N; ++n) z_start[n] = z_tilde[n] > 0 ? std::exp(-v0[n]) : 0.0;
+      use_goal_eigenvalue(seeds, z_start);
+    }
     auto tp = std::chrono::steady_clock::now();
     const TransitionMatrix B = balanced_matrix(P, task, v0, options.threads);
     FlooredDesirability fd =

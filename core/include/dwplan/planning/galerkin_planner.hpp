@@ -34,9 +34,13 @@
 //     ("dense_shift_invert") when M_j has more than dense_fill · n_j² nonzeros.
 //   The residual reported at every level is ‖M_j w − λ̂ G_j w‖ / ‖G_j w‖ with λ̂ = wᵀ M w / wᵀ G w,
 //   recomputed by dwplan from the returned pair.
-// Then ẑ_l = Φ_l w_l (Alg. 2 line 10), the sign fix Σ ẑ > 0, the nonpositive policy of
-// dwplan/planning/desirability_policy.hpp (Bellman completion by default) and v̂ = −log ẑ, never
-// NaN or Inf.
+// Then ẑ_l = Φ_l w_l (Alg. 2 line 10), the sign fix Σ ẑ > 0, λ from the Dirichlet problems around
+// the goal (planning/goal_eigenvalue.hpp; GalerkinPlannerOptions::goal_eigenvalue), the
+// nonpositive policy of dwplan/planning/desirability_policy.hpp (Bellman completion by default,
+// with that λ) and v̂ = −log ẑ, never NaN or Inf. Why the goal's λ: the completion re-solves far
+// rows with a fixed λ and an error δ in log λ adds δ per step there; measured on the depth-4
+// fractal task at the room level (balanced): λ relative error 5.0e-4 → 4e-15, route RMS v error
+// 3.96 % → 2.74 % of the v range, v at the start −12.4 → −7.3.
 //
 // Balancing (issue 14, GalerkinPlannerOptions::balanced): far from the goal z = e^{−v} is far
 // below what an eigensolver resolves relative to max z (v ranges over ≈ 95 at depth 4), so w_j's
@@ -77,6 +81,7 @@
 
 #include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/planning/desirability_policy.hpp"
+#include "dwplan/planning/goal_eigenvalue.hpp"
 #include "dwplan/planning/multiscale_planner.hpp"
 #include "dwplan/planning/task.hpp"
 #include "dwplan/tree/localized_tree.hpp"
@@ -137,6 +142,13 @@ struct GalerkinPlannerOptions {
   /// What happens to entries of ẑ_l below z_floor (dwplan/planning/desirability_policy.hpp).
   NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;
   int threads = 0;  ///< threads for the products (≥ 0; 0 = all cores); results do not depend on it
+  /// λ for the completion and PlanResult::lambda from the Dirichlet problems around the goal
+  /// (planning/goal_eigenvalue.hpp; seeds: the states with v̂ within 1 of its least) instead of the
+  /// pencil's λ̂ (the level records keep λ̂_j). The completion re-solves far states with a fixed λ,
+  /// and an error δ in log λ adds δ per step to v there; the goal λ is accurate to ~1e-9 (the
+  /// room-level λ̂ to ~5e-4). Kept λ̂ when the goal problem does not converge (`message` says so).
+  bool goal_eigenvalue = true;
+  GoalEigenvalueOptions goal_eigenvalue_options;  ///< its ball sizes and tolerance
   /// Balancing (see "Balancing" at the top of this header): every level's pencil is solved as
   /// D⁻¹ M D s = λ D⁻¹ G D s with D = diag(e^{−d}), d = the guess of v at the level's anchors.
   bool balanced = false;
@@ -152,12 +164,14 @@ struct GalerkinPlannerOptions {
 
 /// Where a Galerkin plan spent its time (everything here depends on the task).
 struct GalerkinPlanTimes {
-  double form_seconds = 0;        ///< M_l from the operators (the region's rows)
-  double recursion_seconds = 0;   ///< M_{j+1} = C_jᵀ M_j C_j, j = l … J−1
-  double solve_seconds = 0;       ///< the pencil solves, all levels
-  double unpack_seconds = 0;      ///< ẑ_l = Φ_l w_l
-  double completion_seconds = 0;  ///< the nonpositive policy (Bellman completion)
-  std::int64_t region_rows = 0;   ///< |R|: rows of Q that differ from the background weight
+  double form_seconds = 0;                  ///< M_l from the operators (the region's rows)
+  double recursion_seconds = 0;             ///< M_{j+1} = C_jᵀ M_j C_j, j = l … J−1
+  double solve_seconds = 0;                 ///< the pencil solves, all levels
+  double unpack_seconds = 0;                ///< ẑ_l = Φ_l w_l
+  double completion_seconds = 0;            ///< the nonpositive policy (Bellman completion)
+  double goal_eigenvalue_seconds = 0;       ///< GalerkinPlannerOptions::goal_eigenvalue
+  std::int64_t goal_eigenvalue_states = 0;  ///< |F| of its last ball (0 = not run)
+  std::int64_t region_rows = 0;  ///< |R|: rows of Q that differ from the background weight
 };
 
 /// Algorithm 2 on the localized tree (see the top of this header). The result's level records

@@ -1,0 +1,67 @@
+#pragma once
+// The eigenvalue λ of Q P from a small full-resolution problem around the goal (issues 14/15).
+//
+// Why: re-solving states from the Bellman equation with a fixed λ̂ (the completion of a plan's
+// nonpositive rows, the local Bellman region around the robot) changes the per-step cost
+// h q + log λ by log(λ̂ / λ). On the fractal chains (h = 0.01) that net cost is only ≈ 1.8e-3 per
+// step outside the goal, so the room-level Galerkin λ̂ (relative error ≈ 5.6e-4 at depth 3) makes
+// the region see a world a third flatter than it is: measured, the robot's success with the local
+// region dropped from 84/100 (global plan alone) to 74/100 at depth 3.
+//
+// How: λ is decided where z is large. For F ⊂ X, the Perron root λ_F of the principal submatrix
+// Q_F P_FF (z = 0 outside F: a Dirichlet problem) is a lower bound, λ_F ≤ λ, increasing with F
+// (Perron–Frobenius monotonicity), and the deficit is of the order of the boundary flux weighted
+// by z there, which decays like e^{−v} away from the goal. So on balls F_k grown breadth-first
+// over P's graph from the goal (the seeds), the bound converges geometrically. Measured on the
+// depth-3 fractal task (12,500 states): |F| = 500, 750, 1,250, 2,500 give relative errors 3.0e-6,
+// 6.3e-8, 3.1e-9, 3.0e-12.
+//
+// goal_region_eigenvalue() doubles |F| from initial_states until two successive bounds differ by
+// at most tolerance · λ_F (or |F| reaches max_share · |X|); each λ_F by inverse iteration with a
+// sparse LU (UMFPACK) of σ I − Q_F P_FF, σ moved to the Collatz–Wielandt upper bound
+// max (Q_F P_FF x)_n / x_n while the bounds are apart.
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "dwplan/chain/markov_chain.hpp"
+
+namespace dwplan {
+
+struct GoalEigenvalueOptions {
+  std::int64_t initial_states = 256;  ///< |F| of the first ball (≥ 1)
+  double max_share = 0.25;            ///< |F| ≤ max_share · |X|, in (0, 1]
+  double tolerance = 1e-9;            ///< relative change between doublings that stops them (> 0)
+  /// Throws InputError naming the field, its value and the bound.
+  void validate() const;
+};
+
+struct GoalEigenvalue {
+  double lambda = 0;        ///< the last ball's λ_F (a lower bound of λ)
+  double change = 0;        ///< λ_F − the previous ball's λ_F (the error estimate), relative
+  std::int64_t states = 0;  ///< |F| of the last ball
+  int balls = 0;            ///< balls solved
+  bool converged = false;   ///< change ≤ tolerance
+  double seconds = 0;
+  std::string message;  ///< why it stopped
+};
+
+/// λ of Q P as above. P: n × n, nonnegative rows (row-stochastic for a chain); q_weights: the
+/// diagonal of Q (Task::weights(), in (0, 1]); seeds: states of the goal (non-empty, in range),
+/// e.g. the states of least cost or of least v̂. Deterministic (serial breadth-first order by
+/// state index, serial LU). InputError naming the argument otherwise.
+/// `start` (optional: |X| entries, finite, ≥ 0; e.g. a plan's ẑ) starts the first ball's inverse
+/// iteration from its entries on F (ones where it is 0), so the Collatz–Wielandt shift is close
+/// to the root at once; empty = all ones.
+GoalEigenvalue goal_region_eigenvalue(const TransitionMatrix& P, const Eigen::VectorXd& q_weights,
+                                      const std::vector<Eigen::Index>& seeds,
+                                      const GoalEigenvalueOptions& options = {},
+                                      const Eigen::VectorXd& start = Eigen::VectorXd());
+
+/// The seeds the planners use: the states whose value is within `margin` (≥ 0) of the least,
+/// v_n ≤ min v + margin (v: finite, non-empty; InputError otherwise).
+std::vector<Eigen::Index> least_value_states(const Eigen::VectorXd& v, double margin = 1.0);
+
+}  // namespace dwplan
