@@ -136,6 +136,18 @@ void run_closed_loop(FractalRun& run) {
     policies.emplace_back("global level " + std::to_string(run.config.level),
                           fixed_policy(controller_desirability(run.global_v)));
   }
+  if (run.region_refiner) {
+    // Global + local on the localized tree: the balanced Bellman region around the robot on v̂
+    // (fractal_local_stage.cpp), re-solved every k_LP chain steps like Algorithm 3 above.
+    const double replans_per_k_lp = run.config.k_lp * run.config.h / simulator.replan_interval();
+    const int every = std::max(1, static_cast<int>(std::lround(replans_per_k_lp)));
+    const BellmanRegionRefiner& refiner = *run.region_refiner;
+    const PassiveTransitionModel& passive = *run.passive;
+    const auto replan = [&refiner, &passive](const Eigen::VectorXd& x) {
+      return controller_desirability(refiner.refine(passive(x)).v);
+    };
+    policies.emplace_back(kGlobalLocal, periodic_policy(replan, every));
+  }
   for (const auto& [name, factory] : policies)
     run.closed_loop.push_back(
         {name, simulator.run_many(x0, factory, task, run.config.runs, run.config.run_seed)});
@@ -161,7 +173,7 @@ nlohmann::json closed_loop_json(const FractalRun& run) {
   out["time_limit"] = closed_loop_time_limit(run);
   if (!run.planned()) {
     out["global"] = {{"skipped", run.global_skipped}};
-  } else if (!run.local) {
+  } else if (!run.has_local()) {
     out[kGlobalLocal] = {{"skipped", run.local_report.value("skipped", std::string())}};
   }
   if (!run.strict_closed_loop.empty()) {

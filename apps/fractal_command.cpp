@@ -13,11 +13,14 @@
 //              (galerkin_planner.hpp; balanced when the reference is)    (phase iii)
 //   local      local planning (Algorithm 3) with the robot at the centre of the start room
 //              (the furthest-left, uppermost room): |v − v̂| before/after, weighted by the
-//              occupancy d^{π*} and on the rooms on the way to the goal  (phase iv, Fig. 5)
+//              occupancy d^{π*} and on the rooms on the way to the goal  (phase iv, Fig. 5);
+//              on the localized tree the balanced Bellman region on v̂ around the robot
+//              (bellman_region_refiner.hpp, region_share of the states)
 //   control    closed loop on the SDE with receding-horizon control (Proposition 1) from the
 //              start room to the goal, `runs` seeded runs per policy: full resolution, global
 //              level l, global + local (stationary refinement once, then the Bellman region
-//              re-planned every k_LP steps; orthonormal tree only)       (phase v)
+//              re-planned every k_LP steps; on the localized tree the Bellman region on v̂
+//              re-planned every k_LP steps)                              (phase v)
 //   figures    PNG/SVG/PDF figures (fractal_figures.hpp)
 //   summary    DIR/values.csv, then DIR/summary.json last (its presence marks a finished run)
 //
@@ -84,7 +87,7 @@ void run_fractal(const CommonOptions& common, const FractalConfig& config,
         [&] { fractal::plan_global(run); });
   stage(run, progress, "local", "Algorithm 3 at the start room", [&] { fractal::plan_local(run); });
   const int policies =
-      1 + (run.balanced_used ? 1 : 0) + (run.planned() ? 1 : 0) + (run.local ? 1 : 0);
+      1 + (run.balanced_used ? 1 : 0) + (run.planned() ? 1 : 0) + (run.has_local() ? 1 : 0);
   stage(run, progress, "control",
         std::to_string(config.runs) + " closed-loop runs x " + std::to_string(policies) +
             " policies" + (config.strict_noise_scale > 0 ? " x 2 wall rules" : ""),

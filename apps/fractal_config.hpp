@@ -64,8 +64,9 @@ struct FractalConfig {
   /// takes the global + local closed-loop cost ratio from 1.25 to ≤ 1.10 (issue 5's closing note).
   double stationary_share = 0.04;
   /// The robot's Bellman region holds at most this share of the states, (0, 1]
-  /// (LocalPlanOptions::max_region_share). 0.06 so that with stationary_share the local plan adds
-  /// at most 10 % of |X|.
+  /// (LocalPlanOptions::max_region_share; on the localized tree BellmanRegionOptions::
+  /// max_region_share). 0.06 so that with stationary_share the local plan adds at most 10 % of
+  /// |X|.
   double region_share = 0.06;
   // Phase (v): receding-horizon control and the closed loop.
   int k_rhc = 10;              ///< horizon k_RHC in steps, 1 … 10000 (τ = h k_RHC; default 10)

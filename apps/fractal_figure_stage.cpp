@@ -113,7 +113,7 @@ void write_figures(FractalRun& run) {
           {a.level, a.dim, a.rms_v, a.method == "dense" ? -1 : a.iterations, a.cold_iterations});
     save(plot_level_accuracy(points), "levels");
   }
-  if (run.local) {
+  if (run.has_local()) {
     // Fig. 5: |v − v̂_l| before and after local planning, the rooms on the way highlighted.
     std::vector<plot::Rect> highlight;
     for (int r : run.path_rooms) {

@@ -19,6 +19,55 @@ Eigen::VectorXd offset_error(const Eigen::VectorXd& v, const Eigen::VectorXd& v_
   return (d.array() - d.mean()).abs();
 }
 
+// 1 for the states of the rooms on the way (run.path_rooms), else 0.
+Eigen::VectorXd on_the_way_weights(const FractalRun& run) {
+  const FractalWorld& w = run.world();
+  Eigen::VectorXd on = Eigen::VectorXd::Zero(run.chain.states.rows());
+  for (Eigen::Index n = 0; n < on.size(); ++n)
+    if (std::find(run.path_rooms.begin(), run.path_rooms.end(), w.room[n]) != run.path_rooms.end())
+      on[n] = 1;
+  return on;
+}
+
+// The localized tree: LocalPlanner's Algorithm 3 needs the orthonormal tree (its wavelets and
+// compressed occupancy), so the local planner here is the balanced Bellman region on the Galerkin
+// plan's v̂ (bellman_region_refiner.hpp), config.region_share of the states around the robot.
+void plan_local_on_value(FractalRun& run) {
+  BellmanRegionOptions ro;
+  ro.max_region_share = run.config.region_share;
+  ro.z_floor = run.planner.z_floor;
+  ro.threads = run.common.threads;
+  run.region_refiner = std::make_unique<BellmanRegionRefiner>(run.chain.P, run.task, run.global_v,
+                                                              run.plan.lambda, ro);
+  const Eigen::VectorXd x_cur = run.world().start;
+  const RegionRefinement r = run.region_refiner->refine((*run.passive)(x_cur));
+  const Eigen::VectorXd on_the_way = on_the_way_weights(run);
+  const WeightedValueError b = weighted_value_error(run.v, run.global_v, on_the_way);
+  const WeightedValueError e = weighted_value_error(run.v, r.v, on_the_way);
+  run.error_before = offset_error(run.v, run.global_v);
+  run.error_after = offset_error(run.v, r.v);
+  run.local_report = {
+      {"x_cur", {x_cur.x(), x_cur.y()}},
+      {"method", "bellman_region_on_value"},
+      {"note",
+       "the localized tree: the balanced Bellman region on the Galerkin plan's v (the "
+       "orthonormal tree's Algorithm 3 needs its wavelets)"},
+      {"level", run.plan.level},
+      {"region_states", r.region_states},
+      {"region_share",
+       static_cast<double>(r.region_states) / static_cast<double>(run.chain.states.rows())},
+      {"floored", r.floored},
+      {"lambda", run.plan.lambda},
+      {"lambda_exact", run.lambda},
+      {"on_the_way_error",
+       {{"before", b.mean_abs_offset},
+        {"after", e.mean_abs_offset},
+        {"reduction", b.mean_abs_offset > 0 ? 1 - e.mean_abs_offset / b.mean_abs_offset : 0.0}}},
+      {"rms_v_error_before", value_errors(run.v, run.global_v).rms},
+      {"rms_v_error_after", value_errors(run.v, r.v).rms},
+      {"seconds", r.seconds}};
+}
+
 }  // namespace
 
 // Phase (iv): Algorithm 3 with the robot at the centre of the start room (paper Fig. 5).
@@ -27,12 +76,12 @@ void plan_local(FractalRun& run) {
   run.passive = std::make_unique<PassiveTransitionModel>(run.chain, *run.dynamics, &w.world,
                                                          run.chain_options);
   run.path_rooms = w.rooms_on_the_way();
-  if (!run.planned() || run.basis != TreeBasis::orthonormal) {
-    // Algorithm 3 refines a global plan, and LocalPlanner works on the orthonormal tree.
-    run.local_report = {{"skipped", run.planned()
-                                        ? "the local planner (LocalPlanner) runs on the "
-                                          "orthonormal tree only"
-                                        : "no global plan to refine: " + run.global_skipped}};
+  if (!run.planned()) {
+    run.local_report = {{"skipped", "no global plan to refine: " + run.global_skipped}};
+    return;
+  }
+  if (run.basis != TreeBasis::orthonormal) {
+    plan_local_on_value(run);
     return;
   }
   PlannerOptions o = run.planner;

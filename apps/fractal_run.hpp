@@ -22,6 +22,7 @@
 #include "dwplan/control/closed_loop.hpp"
 #include "dwplan/control/passive_transition.hpp"
 #include "dwplan/io/atomic_output.hpp"
+#include "dwplan/local/bellman_region_refiner.hpp"
 #include "dwplan/local/local_planner.hpp"
 #include "dwplan/planning/balanced_solve.hpp"
 #include "dwplan/planning/bellman_certificate.hpp"
@@ -111,6 +112,10 @@ struct FractalRun {
   std::unique_ptr<PassiveTransitionModel> passive;
   PlanResult plan_l;  // the global plan as a sweep stopped at level l (the local planner's input)
   std::unique_ptr<LocalPlanner> local;
+  /// The localized tree's local planner: the balanced Bellman region on v̂ around the robot
+  /// (local/bellman_region_refiner.hpp); the "global + local" policy when `local` is null.
+  std::unique_ptr<BellmanRegionRefiner> region_refiner;
+  bool has_local() const { return local || region_refiner; }
   LocalPlanResult local_start;  // Algorithm 3 at the start
   std::vector<int> path_rooms;  // rooms from the start room to the goal room
   nlohmann::json local_report = nlohmann::json::object();

@@ -113,8 +113,15 @@ std::pair<nlohmann::json, nlohmann::json> galerkin_json(const FractalRun& run) {
         {"solve_seconds", g.times.solve_seconds},
         {"unpack_seconds", g.times.unpack_seconds},
         {"completion_seconds", g.times.completion_seconds},
+        {"goal_eigenvalue_seconds", g.times.goal_eigenvalue_seconds},
+        {"goal_eigenvalue_states", g.times.goal_eigenvalue_states},
         {"region_rows", g.times.region_rows}}},
-      {"local", "skipped: the local planner (LocalPlanner) takes the orthonormal tree only"}};
+      {"lambda_source", g.options.goal_eigenvalue && g.times.goal_eigenvalue_states > 0
+                            ? "goal_eigenvalue (planning/goal_eigenvalue.hpp)"
+                            : "pencil"},
+      {"local",
+       "the balanced Bellman region on v_hat (local_planning, "
+       "local/bellman_region_refiner.hpp); Algorithm 3 takes the orthonormal tree"}};
   nlohmann::json levels = nlohmann::json::array();
   for (const PlannerLevel& lv : p.levels)
     levels.push_back({{"level", lv.level},
@@ -293,6 +300,14 @@ void print_report(const FractalRun& run) {
               << lp["on_the_way_error"]["after"].get<double>() << " (next rooms "
               << lp["next_on_the_way_error"]["before"].get<double>() << " -> "
               << lp["next_on_the_way_error"]["after"].get<double>() << ")\n";
+  }
+  if (run.local_report.value("method", std::string()) == "bellman_region_on_value") {
+    const nlohmann::json& lp = run.local_report;
+    std::cout << std::setprecision(3) << "  local planning (Bellman region on v_hat): "
+              << lp["region_states"].get<std::int64_t>()
+              << " region states; rooms on the way |v - v_hat| "
+              << lp["on_the_way_error"]["before"].get<double>() << " -> "
+              << lp["on_the_way_error"]["after"].get<double>() << "\n";
   }
   const auto print_runs = [](const std::vector<FractalRun::PolicyRuns>& runs,
                              const std::string& rule) {

@@ -7,7 +7,12 @@
 //                           from the start room centre, default options, with its counters
 //                           (wavelets, dim, occupancy / score / form / solve / unpack seconds)
 //   BM_LocalPlanLongHorizon/<depth>: the same with k_LP = 16 · 2^l and K = 1 % of |X|
-// and the ratio local / global in the local benchmark's counters. 2 threads.
+//   BM_GlobalPlanBalanced/<depth>: plan_galerkin balanced (what `dwplan fractal` runs at depth ≥ 3)
+//   BM_BellmanRegion/<depth>/<per-mille>: the balanced Bellman region on that plan's v̂
+//                           (bellman_region_refiner.hpp; the fractal's global + local on the
+//                           localized tree): setup (B) + one re-plan from the start room centre,
+//                           region share 6 % (the fractal default) or 2 %
+// and the ratio local / global in the local benchmarks' counters. 2 threads.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -19,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "dwplan/local/bellman_region_refiner.hpp"
 #include "dwplan/local/localized_local_planner.hpp"
 #include "dwplan/planning/galerkin_planner.hpp"
 #include "dwplan/planning/task.hpp"
@@ -36,9 +42,9 @@ struct Fixture {
   LocalizedTree tree;
   int level = 0;
   GalerkinOperators ops;
-  PlanResult plan;
+  PlanResult plan, balanced_plan;
   Eigen::SparseVector<double> p_passive;
-  double global_seconds = 0;
+  double global_seconds = 0, balanced_seconds = 0;
 };
 
 std::map<int, std::unique_ptr<Fixture>>& fixtures() {
@@ -129,6 +135,54 @@ void BM_LocalPlan(benchmark::State& state, int depth, bool tuned) {
                static_cast<long long>(r.wavelets), total, f.global_seconds);
 }
 
+void BM_GlobalPlanBalanced(benchmark::State& state, int depth) {
+  Fixture& f = *fixtures().at(depth);
+  GalerkinPlannerOptions o = global_options();
+  o.balanced = true;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f.balanced_plan = plan_galerkin(f.tree, f.ops, f.fc->chain.P, f.task, o);
+    f.balanced_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    state.SetIterationTime(f.balanced_seconds);
+  }
+  state.counters["bases"] = static_cast<double>(f.tree.dim(f.level));
+  state.counters["converged"] = f.balanced_plan.status == EigenStatus::converged ? 1 : 0;
+}
+
+void BM_BellmanRegion(benchmark::State& state, int depth, int per_mille) {
+  Fixture& f = *fixtures().at(depth);
+  if (f.balanced_plan.v.size() == 0) {
+    GalerkinPlannerOptions o = global_options();
+    o.balanced = true;
+    f.balanced_plan = plan_galerkin(f.tree, f.ops, f.fc->chain.P, f.task, o);
+  }
+  BellmanRegionOptions o;
+  o.max_region_share = per_mille / 1000.0;
+  o.threads = kThreads;
+  RegionRefinement r;
+  double setup = 0, total = 0;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const BellmanRegionRefiner refiner(f.fc->chain.P, f.task, f.balanced_plan.v,
+                                       f.balanced_plan.lambda, o);
+    setup = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    r = refiner.refine(f.p_passive);
+    total = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    state.SetIterationTime(total);
+  }
+  state.counters["region_states"] = static_cast<double>(r.region_states);
+  state.counters["floored"] = static_cast<double>(r.floored);
+  state.counters["setup_s"] = setup;
+  state.counters["replan_s"] = r.seconds;
+  if (f.balanced_seconds > 0) state.counters["local_over_global"] = total / f.balanced_seconds;
+  std::fprintf(stderr,
+               "depth %d: Bellman region %.1f %%, %lld states, setup %.3f s + re-plan %.3f s vs "
+               "balanced global %.3f s\n",
+               depth, per_mille / 10.0, static_cast<long long>(r.region_states), setup, r.seconds,
+               f.balanced_seconds);
+}
+
 std::vector<int> depths() {
   const char* env = std::getenv("DWPLAN_BENCH_DEPTHS");
   std::stringstream in(env ? env : "3,4");
@@ -160,6 +214,18 @@ int main(int argc, char** argv) {
       benchmark::RegisterBenchmark(
           ((tuned ? "BM_LocalPlanLongHorizon/" : "BM_LocalPlan/") + d).c_str(), BM_LocalPlan, depth,
           tuned)
+          ->UseManualTime()
+          ->Iterations(1)
+          ->Unit(benchmark::kMillisecond);
+    benchmark::RegisterBenchmark(("BM_GlobalPlanBalanced/" + d).c_str(), BM_GlobalPlanBalanced,
+                                 depth)
+        ->UseManualTime()
+        ->Iterations(1)
+        ->Unit(benchmark::kMillisecond);
+    for (int per_mille : {60, 20})
+      benchmark::RegisterBenchmark(
+          ("BM_BellmanRegion/" + d + "/" + std::to_string(per_mille)).c_str(), BM_BellmanRegion,
+          depth, per_mille)
           ->UseManualTime()
           ->Iterations(1)
           ->Unit(benchmark::kMillisecond);

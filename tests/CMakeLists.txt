@@ -87,6 +87,16 @@ if(DWPLAN_SANITIZE)
   target_compile_definitions(localized_local_tests PRIVATE DWPLAN_SANITIZED_BUILD)
 endif()
 
+# λ from the Dirichlet problems around the goal (the planners' completion and local regions).
+dwplan_add_test(goal_eigenvalue_tests
+  SOURCES goal_eigenvalue_test.cpp
+  LIBS dwplan_planning)
+
+# The local Bellman region on a global value, balanced (global + local on the localized tree).
+dwplan_add_test(bellman_region_refiner_tests
+  SOURCES bellman_region_refiner_test.cpp
+  LIBS dwplan_local)
+
 # Figures (Cairo), the fractal command's configuration and progress (apps/, synthetic data).
 dwplan_add_test(figures_tests
   SOURCES figures_test.cpp

@@ -333,14 +333,16 @@ endif()
 
 # --- `dwplan fractal` at scale (issues 14 and 15): the localized tree and the balanced reference,
 # at depth 1 so that it runs in seconds. basis localized: the Galerkin planner (balanced, since
-# the reference is) plans at the room level and drives the "global level l" policy; the local
-# planner takes the orthonormal tree only, so local planning and global + local are skipped by
-# name; balanced on: the certified v drives "full resolution", the plain solve's z its own policy.
+# the reference is) plans at the room level and drives the "global level l" policy; local
+# planning is the balanced Bellman region on v̂ (Algorithm 3 takes the orthonormal tree) and drives
+# "global + local"; balanced on: the certified v drives "full resolution", the plain solve's z its
+# own policy.
 run_dwplan(0 out err fractal --depth 1 --runs 4 --strict-noise-scale 0 --quiet --basis localized
            --balanced on --save-tree ${WORK}/fractal_scale.dwt --out ${WORK}/fractal_scale)
-expect_files(${WORK}/fractal_scale summary.json values.csv world.png values.png trajectories.png)
-if(EXISTS ${WORK}/fractal_scale/levels.png OR EXISTS ${WORK}/fractal_scale/local_planning.png)
-  message(FATAL_ERROR "fractal --basis localized drew the figures of the skipped planners")
+expect_files(${WORK}/fractal_scale summary.json values.csv world.png values.png trajectories.png
+             local_planning.png)
+if(EXISTS ${WORK}/fractal_scale/levels.png)
+  message(FATAL_ERROR "fractal --basis localized drew the orthonormal sweep's level figure")
 endif()
 file(READ ${WORK}/fractal_scale/summary.json scale_summary)
 string(JSON scale_basis GET "${scale_summary}" tree basis)
@@ -353,8 +355,9 @@ string(JSON scale_rms GET "${scale_summary}" global_plan rms_v_error_share_of_ra
 string(JSON scale_route_rms GET "${scale_summary}" global_plan route_rms_v_error)
 string(JSON scale_build GET "${scale_summary}" global_plan operators_build_seconds)
 string(JSON scale_solve GET "${scale_summary}" global_plan times solve_seconds)
-string(JSON scale_loop_local GET "${scale_summary}" closed_loop "global + local" skipped)
-string(JSON scale_local GET "${scale_summary}" local_planning skipped)
+string(JSON scale_local GET "${scale_summary}" local_planning method)
+string(JSON scale_local_states GET "${scale_summary}" local_planning region_states)
+string(JSON scale_lambda_source GET "${scale_summary}" global_plan lambda_source)
 if(NOT scale_basis STREQUAL "localized" OR NOT scale_certified STREQUAL "balanced")
   message(FATAL_ERROR "fractal --basis localized --balanced on: tree basis ${scale_basis}, "
                       "certified ${scale_certified} (expected localized, balanced)")
@@ -369,8 +372,11 @@ if(NOT scale_level EQUAL scale_room_level OR NOT scale_balanced STREQUAL "ON"
                       "${scale_lambda_error}, RMS share ${scale_rms}, route RMS ${scale_route_rms}, "
                       "build ${scale_build} s, solve ${scale_solve} s")
 endif()
-expect_contains("${scale_loop_local}" "orthonormal" "fractal --basis localized: global + local")
-expect_contains("${scale_local}" "orthonormal" "fractal --basis localized: local_planning")
+expect_contains("${scale_local}" "bellman_region_on_value" "fractal --basis localized: local")
+expect_contains("${scale_lambda_source}" "goal_eigenvalue" "fractal --basis localized: λ")
+if(NOT scale_local_states GREATER 0)
+  message(FATAL_ERROR "fractal --basis localized: local region of ${scale_local_states} states")
+endif()
 # Both certificates are reported; the balanced one certifies (max |r| ≤ 1e-10 is its stopping
 # rule), and both give the value at the start.
 string(JSON cert_balanced GET "${scale_summary}" exact balanced certificate max_abs_residual)
@@ -382,7 +388,8 @@ if(cert_balanced GREATER 1e-10 OR cert_plain LESS 0 OR start_balanced LESS_EQUAL
   message(FATAL_ERROR "fractal certificates: balanced max |r| ${cert_balanced}, plain "
                       "${cert_plain}, v at the start ${start_balanced} / ${start_plain}")
 endif()
-foreach(policy "full resolution" "full resolution (plain solve)" "global level ${scale_level}")
+foreach(policy "full resolution" "full resolution (plain solve)" "global level ${scale_level}"
+               "global + local")
   string(JSON runs GET "${scale_summary}" closed_loop "${policy}" runs)
   string(JSON cost GET "${scale_summary}" closed_loop "${policy}" mean_cost)
   if(NOT runs EQUAL 4 OR NOT cost GREATER_EQUAL 0)
