@@ -113,10 +113,11 @@ void run_closed_loop(FractalRun& run) {
       if (!(z[n] > 0)) z[n] = smallest;
     policies.emplace_back(kPlain, fixed_policy(std::move(z)));
   }
+  // Global + local re-plans every k_LP chain steps: that many of the controller's re-plans.
+  const double replans_per_k_lp = run.config.k_lp * run.config.h / simulator.replan_interval();
+  const int every = std::max(1, static_cast<int>(std::lround(replans_per_k_lp)));
   if (run.local) {
     // Global + local: Algorithm 3 from the current state every k_LP chain steps.
-    const double replans_per_k_lp = run.config.k_lp * run.config.h / simulator.replan_interval();
-    const int every = std::max(1, static_cast<int>(std::lround(replans_per_k_lp)));
     const LocalPlanner& local = *run.local;
     const PassiveTransitionModel& passive = *run.passive;
     const auto replan = [&local, &passive](const Eigen::VectorXd& x) {
@@ -139,8 +140,6 @@ void run_closed_loop(FractalRun& run) {
   if (run.region_refiner) {
     // Global + local on the localized tree: the balanced Bellman region around the robot on v̂
     // (fractal_local_stage.cpp), re-solved every k_LP chain steps like Algorithm 3 above.
-    const double replans_per_k_lp = run.config.k_lp * run.config.h / simulator.replan_interval();
-    const int every = std::max(1, static_cast<int>(std::lround(replans_per_k_lp)));
     const BellmanRegionRefiner& refiner = *run.region_refiner;
     const PassiveTransitionModel& passive = *run.passive;
     const auto replan = [&refiner, &passive](const Eigen::VectorXd& x) {

@@ -11,6 +11,7 @@
 
 #include "corridor_chain.hpp"
 #include "dwplan/error.hpp"
+#include "expect_input_error.hpp"
 
 namespace dwplan {
 namespace {
@@ -86,14 +87,8 @@ TEST(BellmanRegionRefiner, OneAndTwoThreadsGiveTheSameBits) {
 
 TEST(BellmanRegionRefiner, BadInputThrowsNamingTheProblem) {
   const testing::Corridor c = testing::make_corridor(50);
-  auto throws_with = [](auto&& f, const char* needle) {
-    try {
-      f();
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-      return;
-    }
-    ADD_FAILURE() << "no InputError for " << needle;
+  const auto throws_with = [](auto&& f, const char* needle) {
+    testing::expect_input_error(f, needle);
   };
   Eigen::VectorXd nan_v = c.v;
   nan_v[3] = std::numeric_limits<double>::quiet_NaN();

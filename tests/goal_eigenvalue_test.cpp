@@ -8,6 +8,7 @@
 
 #include "corridor_chain.hpp"
 #include "dwplan/error.hpp"
+#include "expect_input_error.hpp"
 
 namespace dwplan {
 namespace {
@@ -72,14 +73,8 @@ TEST(GoalEigenvalue, LeastValueStatesAreThoseWithinTheMargin) {
 TEST(GoalEigenvalue, BadInputThrowsNamingTheProblem) {
   const testing::Corridor c = testing::make_corridor(20);
   const Eigen::VectorXd w = c.task.weights();
-  auto throws_with = [](auto&& f, const char* needle) {
-    try {
-      f();
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-      return;
-    }
-    ADD_FAILURE() << "no InputError for " << needle;
+  const auto throws_with = [](auto&& f, const char* needle) {
+    testing::expect_input_error(f, needle);
   };
   throws_with([&] { goal_region_eigenvalue(c.P, w, {}); }, "no seed");
   throws_with([&] { goal_region_eigenvalue(c.P, w, {20}); }, "seed 20");

@@ -9,21 +9,7 @@
 file(REMOVE_RECURSE ${WORK})
 file(MAKE_DIRECTORY ${WORK})
 
-function(run_dwplan expect_rc err_var)
-  execute_process(COMMAND ${DWPLAN} ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out
-                  ERROR_VARIABLE err TIMEOUT 300)
-  if(NOT rc STREQUAL expect_rc)
-    message(FATAL_ERROR "dwplan ${ARGN}: exit ${rc}, expected ${expect_rc}\n${out}\n${err}")
-  endif()
-  set(${err_var} "${err}" PARENT_SCOPE)
-endfunction()
-
-function(expect_contains text needle what)
-  string(FIND "${text}" "${needle}" pos)
-  if(pos EQUAL -1)
-    message(FATAL_ERROR "${what}: expected '${needle}' in:\n${text}")
-  endif()
-endfunction()
+include(${CMAKE_CURRENT_LIST_DIR}/cli_run.cmake)
 
 # Refused before anything is built or written.
 set(small --world fractal --depth 1 --samples-per-room 60)
@@ -35,7 +21,7 @@ foreach(case chain tree solve plan fractal quadrotor)
     list(APPEND args ${small})
   endif()
   set(dir ${WORK}/refused_${case})
-  run_dwplan(2 err ${args} --max-memory 1MiB --out ${dir} --quiet)
+  run_dwplan(2 out err ${args} --max-memory 1MiB --out ${dir} --quiet)
   expect_contains("${err}" "needs an estimated" "${case} --max-memory 1MiB")
   expect_contains("${err}" "limit 1.00 MiB (--max-memory 1MiB)" "${case} --max-memory 1MiB")
   expect_contains("${err}" "To need less:" "${case} --max-memory 1MiB")
@@ -46,7 +32,7 @@ endforeach()
 
 # Bad values.
 foreach(bad "12XB" "-1" "abc" "0" "1e30GiB" "2 GiB B")
-  run_dwplan(2 err chain ${small} --max-memory "${bad}" --out ${WORK}/bad --quiet)
+  run_dwplan(2 out err chain ${small} --max-memory "${bad}" --out ${WORK}/bad --quiet)
   expect_contains("${err}" "--max-memory" "--max-memory '${bad}'")
 endforeach()
 if(EXISTS ${WORK}/bad)
@@ -54,9 +40,9 @@ if(EXISTS ${WORK}/bad)
 endif()
 
 # The model within a factor of 2 of the measured peak.
-run_dwplan(0 err chain --world fractal --depth 2 --out ${WORK}/chain2 --quiet)
+run_dwplan(0 out err chain --world fractal --depth 2 --out ${WORK}/chain2 --quiet)
 foreach(case tree solve)
-  run_dwplan(0 err ${case} --chain ${WORK}/chain2 --depth 2 --max-memory 1GiB
+  run_dwplan(0 out err ${case} --chain ${WORK}/chain2 --depth 2 --max-memory 1GiB
              --out ${WORK}/${case} --quiet)
   file(READ ${WORK}/${case}/summary.json summary)
   string(JSON estimate GET "${summary}" memory estimate_bytes)

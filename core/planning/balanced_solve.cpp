@@ -52,17 +52,15 @@ HopGraph hop_graph(const TransitionMatrix& P) {
   return g;  // duplicates (symmetric patterns list each edge twice) are harmless below
 }
 
-// Hop distances from every state with v_n == min v (breadth-first over the whole graph).
-std::vector<std::int64_t> hops_from_minimum(const HopGraph& g, const Eigen::VectorXd& v,
-                                            const std::vector<char>& resolved) {
-  const std::int64_t n = v.size();
-  double v_min = kInf;
-  for (std::int64_t i = 0; i < n; ++i)
-    if (resolved[i]) v_min = std::min(v_min, v[i]);
-  std::vector<std::int64_t> hops(n, -1), queue;
+// Hop distances from the sources (breadth-first over the whole graph); `unreached` for states
+// no source reaches.
+std::vector<std::int64_t> hops_from(const HopGraph& g, const std::vector<char>& source,
+                                    std::int64_t unreached) {
+  const std::int64_t n = static_cast<std::int64_t>(source.size());
+  std::vector<std::int64_t> hops(n, unreached), queue;
   queue.reserve(n);
   for (std::int64_t i = 0; i < n; ++i)
-    if (resolved[i] && v[i] == v_min) {
+    if (source[i]) {
       hops[i] = 0;
       queue.push_back(i);
     }
@@ -70,13 +68,25 @@ std::vector<std::int64_t> hops_from_minimum(const HopGraph& g, const Eigen::Vect
     const std::int64_t i = queue[head];
     for (std::int64_t k = g.offset[i]; k < g.offset[i + 1]; ++k) {
       const std::int64_t j = g.neighbor[k];
-      if (hops[j] < 0) {
+      if (hops[j] == unreached) {
         hops[j] = hops[i] + 1;
         queue.push_back(j);
       }
     }
   }
   return hops;
+}
+
+// Hop distances from every resolved state with v_n == min v (−1 where unreached).
+std::vector<std::int64_t> hops_from_minimum(const HopGraph& g, const Eigen::VectorXd& v,
+                                            const std::vector<char>& resolved) {
+  const std::int64_t n = v.size();
+  double v_min = kInf;
+  for (std::int64_t i = 0; i < n; ++i)
+    if (resolved[i]) v_min = std::min(v_min, v[i]);
+  std::vector<char> source(n, 0);
+  for (std::int64_t i = 0; i < n; ++i) source[i] = resolved[i] && v[i] == v_min;
+  return hops_from(g, source, -1);
 }
 
 // The rate α of the guess: least-squares slope of v against the hop distance over the resolved
@@ -121,24 +131,9 @@ double fit_slope(const HopGraph& g, const Eigen::VectorXd& v, const std::vector<
 std::vector<std::int64_t> hops_from_least_cost(const HopGraph& g, const Eigen::VectorXd& q) {
   const std::int64_t n = q.size();
   const double q_min = q.minCoeff();
-  std::vector<std::int64_t> hops(n, std::numeric_limits<std::int64_t>::max()), queue;
-  queue.reserve(n);
-  for (std::int64_t i = 0; i < n; ++i)
-    if (q[i] == q_min) {
-      hops[i] = 0;
-      queue.push_back(i);
-    }
-  for (std::size_t head = 0; head < queue.size(); ++head) {
-    const std::int64_t i = queue[head];
-    for (std::int64_t k = g.offset[i]; k < g.offset[i + 1]; ++k) {
-      const std::int64_t j = g.neighbor[k];
-      if (hops[j] == std::numeric_limits<std::int64_t>::max()) {
-        hops[j] = hops[i] + 1;
-        queue.push_back(j);
-      }
-    }
-  }
-  return hops;
+  std::vector<char> source(n, 0);
+  for (std::int64_t i = 0; i < n; ++i) source[i] = q[i] == q_min;
+  return hops_from(g, source, std::numeric_limits<std::int64_t>::max());
 }
 
 // The multi-source shortest path of the guess (see the header): path_n = min over sources m of
