@@ -88,6 +88,10 @@ bool dirichlet_root(const TransitionMatrix& P, const Eigen::VectorXd& w,
   };
   double lo = 0, hi = 0;
   bounds(x, lo, hi);
+  // Shifts until the bracket is 1e-12 wide (the midpoint then errs by ≤ 5e-13, far below the
+  // doubling tolerance); next to the root each solve gains ~ (σ − λ₁)/(σ − λ₂) ≈ 1e-7, so a few
+  // shifts suffice, and a bracket that stops narrowing (round-off at the ball's tiny rim) ends it.
+  double previous_width = std::numeric_limits<double>::infinity();
   for (int shift = 0; shift < 12; ++shift) {
     const double sigma = hi * (1 + 1e-10) + 1e-300;  // just above the root: σ I − A nonsingular
     Eigen::SparseMatrix<double> S(m, m);
@@ -106,7 +110,9 @@ bool dirichlet_root(const TransitionMatrix& P, const Eigen::VectorXd& w,
     }
     if ((x.array() <= 0).any()) x = x.cwiseAbs().cwiseMax(1e-300);  // the Perron vector is > 0
     bounds(x, lo, hi);
-    if (hi - lo <= 1e-14 * hi) break;
+    const double width = hi - lo;
+    if (width <= 1e-12 * hi || (width <= 1e-9 * hi && width >= 0.5 * previous_width)) break;
+    previous_width = width;
   }
   lambda = 0.5 * (lo + hi);
   return std::isfinite(lambda) && hi - lo <= 1e-10 * hi;

@@ -19,7 +19,7 @@
 // goal_region_eigenvalue() doubles |F| from initial_states until two successive bounds differ by
 // at most tolerance · λ_F (or |F| reaches max_share · |X|); each λ_F by inverse iteration with a
 // sparse LU (UMFPACK) of σ I − Q_F P_FF, σ moved to the Collatz–Wielandt upper bound
-// max (Q_F P_FF x)_n / x_n while the bounds are apart.
+// max (Q_F P_FF x)_n / x_n while the bracket narrows (to 1e-12 relative).
 #include <Eigen/Core>
 
 #include <cstdint>
