@@ -97,10 +97,7 @@ void plan_local(FractalRun& run) {
   const Eigen::VectorXd x_cur = w.start;
   const Eigen::SparseVector<double> p_passive = (*run.passive)(x_cur);
   const Eigen::VectorXd& v_before = run.plan_l.v;
-  Eigen::VectorXd on_the_way = Eigen::VectorXd::Zero(run.chain.states.rows());
-  for (Eigen::Index n = 0; n < on_the_way.size(); ++n)
-    if (std::find(run.path_rooms.begin(), run.path_rooms.end(), w.room[n]) != run.path_rooms.end())
-      on_the_way[n] = 1;
+  const Eigen::VectorXd on_the_way = on_the_way_weights(run);
 
   // The path rooms the robot reaches within k_LP: those holding >= 1 % of the occupancy of the
   // unrefined global plan (the paper's Fig. 5 highlights such a room).
