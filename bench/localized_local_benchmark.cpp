@@ -3,10 +3,13 @@
 // fractal goal task at depths DWPLAN_BENCH_DEPTHS (default "3,4"), the localized tree with default
 // options and the operators at the room level (built once, not timed), then
 //   BM_GlobalPlan/<depth>:  plan_galerkin at the room level (everything that depends on q)
-//   BM_LocalPlan/<depth>:   LocalizedLocalPlanner setup (P*, M_l, the dictionary) + one re-plan
-//                           from the start room centre, default options, with its counters
-//                           (wavelets, dim, occupancy / score / form / solve / unpack seconds)
-//   BM_LocalPlanLongHorizon/<depth>: the same with k_LP = 16 · 2^l and K = 1 % of |X|
+//   BM_LocalPlan/<depth>:   LocalizedLocalPlanner setup (P*, M_l, the dictionary, λ when the plan
+//                           has no goal eigenvalue) + one re-plan from the start room centre,
+//                           default options (AugmentedSolve::known_lambda, k_LP = 4 · 2^l,
+//                           K = 1 % of |X|), with its counters (wavelets, dim, occupancy / score
+//                           / form / solve / unpack seconds)
+//   BM_LocalPlanLongHorizon/<depth>: the paper's eigenpencil (AugmentedSolve::eigenpencil) with
+//                           k_LP = 16 · 2^l and K = 1 % of |X|
 //   BM_GlobalPlanBalanced/<depth>: plan_galerkin balanced (what `dwplan fractal` runs at depth ≥ 3)
 //   BM_BellmanRegion/<depth>/<per-mille>: the balanced Bellman region on that plan's v̂
 //                           (bellman_region_refiner.hpp; the fractal's global + local on the
@@ -103,7 +106,8 @@ void BM_LocalPlan(benchmark::State& state, int depth, bool tuned) {
     f.plan = plan_galerkin(f.tree, f.ops, f.fc->chain.P, f.task, global_options());
   LocalizedLocalOptions o;
   o.threads = kThreads;
-  if (tuned) {  // the depth-2 test's second row: a horizon to the goal, K = 1 % of |X|
+  if (tuned) {  // the depth-2 test's eigenpencil row: a horizon to the goal, K = 1 % of |X|
+    o.solve = AugmentedSolve::eigenpencil;
     o.k_lp = 16 << f.level;
     o.top_k = f.tree.states() / 100;
   }
@@ -123,6 +127,7 @@ void BM_LocalPlan(benchmark::State& state, int depth, bool tuned) {
   state.counters["converged"] = r.status == EigenStatus::converged ? 1 : 0;
   state.counters["nonpositive"] = static_cast<double>(r.nonpositive);
   state.counters["setup_s"] = setup;
+  state.counters["lambda"] = r.lambda;
   state.counters["occupancy_s"] = r.occupancy_seconds;
   state.counters["score_s"] = r.score_seconds;
   state.counters["form_s"] = r.form_seconds;

@@ -1,9 +1,11 @@
 // Local planning on the localized tree (issue 15, Algorithm 3 as the paper writes it;
 // dwplan/local/localized_local_planner.hpp): the augmented pencil against an explicit dense
-// generalized eigensolve, no wavelets = the global plan, all wavelets = full resolution
+// generalized eigensolve, the known-λ solve against its equations, no wavelets = the global plan,
+// all wavelets = full resolution
 // (V_0 = V_l ⊕ W_{l−1} ⊕ … ⊕ W_0), P* and the occupancy, thread independence, bad input, and
 // (Release only) the depth-2 fractal task (issue 15's target: the occupancy-weighted and
-// on-the-way |v − v̂| cut by ≥ 50 % with ≤ 10 % of |X| functions added; NOT met, see the test).
+// on-the-way |v − v̂| cut by ≥ 50 % with ≤ 10 % of |X| functions added; met by the defaults,
+// AugmentedSolve::known_lambda with K = 1 % of |X|).
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -17,9 +19,11 @@
 #include <memory>
 #include <numeric>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dwplan/error.hpp"
+#include "dwplan/local/bellman_region_refiner.hpp"
 #include "dwplan/local/localized_local_planner.hpp"
 #include "dwplan/local/weighted_value_error.hpp"
 #include "dwplan/planning/galerkin_planner.hpp"
@@ -132,10 +136,12 @@ TEST(LocalizedLocalPlanner, AugmentedPencilMatchesDenseGeneralizedEigensolve) {
   const LocalSetup& s = small();
   for (bool balanced : {false, true}) {
     LocalizedLocalOptions o = serial();
+    o.solve = AugmentedSolve::eigenpencil;
+    o.max_share = 0.1;  // 50 candidates: the test takes the best 20
     o.balanced = balanced;
     const LocalizedLocalPlanner planner(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o);
     const LocalizedLocalResult r0 = planner.plan(start_row(*s.f));
-    ASSERT_GT(r0.wavelets, 0);
+    ASSERT_GE(r0.wavelets, 20);
     const std::vector<std::int64_t> sel(r0.selected.begin(), r0.selected.begin() + 20);
     const LocalizedLocalResult r = planner.solve(sel);
     ASSERT_EQ(r.status, EigenStatus::converged) << r.message;
@@ -170,18 +176,84 @@ TEST(LocalizedLocalPlanner, AugmentedPencilMatchesDenseGeneralizedEigensolve) {
 
 TEST(LocalizedLocalPlanner, NoWaveletsReturnTheGlobalPlan) {
   const LocalSetup& s = small();
-  const LocalizedLocalPlanner planner(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, serial());
-  const LocalizedLocalResult r = planner.solve({});
+  const double lambda_l = s.plan.levels.front().lambda;  // the plan's pencil eigenvalue λ̂_l
+  // The plan's completion used PlanResult::lambda; compare where it agrees with λ̂_l's.
+  const bool comparable = s.plan.completed == 0 || s.plan.lambda == lambda_l;
+  for (AugmentedSolve solve : {AugmentedSolve::eigenpencil, AugmentedSolve::known_lambda}) {
+    LocalizedLocalOptions o = serial();
+    o.solve = solve;
+    // known_lambda at λ = λ̂_l: the plan's w_l satisfies every Φ_l equation, so the goal-boundary
+    // problem (all but the goal's) has the plan's ẑ as its solution.
+    if (solve == AugmentedSolve::known_lambda) o.lambda = lambda_l;
+    const LocalizedLocalPlanner planner(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o);
+    const LocalizedLocalResult r = planner.solve({});
+    ASSERT_EQ(r.status, EigenStatus::converged) << r.message;
+    EXPECT_EQ(r.dim, s.tree.dim(s.level));
+    EXPECT_NEAR(r.lambda, lambda_l, 1e-9 * lambda_l) << to_string(solve);
+    if (comparable) {
+      EXPECT_LE((r.v - s.plan.v).cwiseAbs().maxCoeff(), 1e-6) << to_string(solve);
+    }
+    LocalizedLocalOptions none = o;
+    none.max_share = 1e-6;  // a budget of 0 wavelets
+    const LocalizedLocalPlanner empty(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, none);
+    const LocalizedLocalResult e = empty.plan(start_row(*s.f));
+    EXPECT_EQ(e.wavelets, 0);
+    if (comparable) {
+      EXPECT_LE((e.v - s.plan.v).cwiseAbs().maxCoeff(), 1e-6) << to_string(solve);
+    }
+  }
+}
+
+// AugmentedSolve::known_lambda against its definition ("Known λ" in the header), with λ from the
+// goal's Dirichlet problems: with no wavelets the Galerkin residual Φ_lᵀ (λ I − Q P) ẑ is
+// parallel to Φ_lᵀ φ_g (every equation but the goal's holds); with 20 wavelets ẑ lies in
+// span B = [Φ_l, Ψ_LP] and Ψ_LPᵀ (λ I − Q P) ẑ = 0; λ is the full-resolution one to 1e-9.
+TEST(LocalizedLocalPlanner, KnownLambdaSolvesTheGoalBoundaryAndWaveletEquations) {
+  const LocalSetup& s = small();
+  LocalizedLocalOptions o = serial();
+  o.solve = AugmentedSolve::known_lambda;
+  o.max_share = 0.1;  // 50 candidates: the test takes the best 20
+  const LocalizedLocalPlanner planner(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o);
+  EXPECT_NEAR(planner.known_lambda(), s.f->exact.lambda, 1e-9 * s.f->exact.lambda);
+  const Eigen::MatrixXd phi(s.tree.scaling_functions(s.level));
+  const Eigen::MatrixXd QP = s.f->weights.asDiagonal() * Eigen::MatrixXd(s.f->chain.P);
+  const double lambda = planner.known_lambda();
+  {
+    const LocalizedLocalResult r = planner.solve({});
+    ASSERT_EQ(r.status, EigenStatus::converged) << r.message;
+    ASSERT_EQ(r.nonpositive, 0);
+    EXPECT_EQ(r.method, "known_lambda");
+    const Eigen::VectorXd g = phi.transpose() * (lambda * r.z - QP * r.z);
+    // The goal's function: anchored at the least v̂.
+    const std::vector<std::int64_t>& anchors = s.tree.anchors(s.level);
+    Eigen::Index goal = 0;
+    for (Eigen::Index j = 1; j < phi.cols(); ++j)
+      if (s.plan.v[anchors[static_cast<std::size_t>(j)]] <
+          s.plan.v[anchors[static_cast<std::size_t>(goal)]])
+        goal = j;
+    const Eigen::VectorXd dir = phi.transpose() * phi.col(goal);
+    const double cosine = std::abs(g.dot(dir)) / (g.norm() * dir.norm());
+    EXPECT_GT(g.norm(), 1e-12 * r.z.norm());  // λ ≠ λ̂_l: the goal's equation does not hold
+    EXPECT_NEAR(cosine, 1, 1e-9);
+  }
+  const LocalizedLocalResult r0 = planner.plan(start_row(*s.f));
+  ASSERT_GE(r0.wavelets, 20);
+  const std::vector<std::int64_t> sel(r0.selected.begin(), r0.selected.begin() + 20);
+  const LocalizedLocalResult r = planner.solve(sel);
   ASSERT_EQ(r.status, EigenStatus::converged) << r.message;
-  EXPECT_EQ(r.dim, s.tree.dim(s.level));
-  EXPECT_NEAR(r.lambda, s.plan.lambda, 1e-9 * s.plan.lambda);
-  EXPECT_LE((r.v - s.plan.v).cwiseAbs().maxCoeff(), 1e-6);
-  LocalizedLocalOptions none = serial();
-  none.max_share = 1e-6;  // a budget of 0 wavelets
-  const LocalizedLocalPlanner empty(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, none);
-  const LocalizedLocalResult e = empty.plan(start_row(*s.f));
-  EXPECT_EQ(e.wavelets, 0);
-  EXPECT_LE((e.v - s.plan.v).cwiseAbs().maxCoeff(), 1e-6);
+  ASSERT_EQ(r.nonpositive, 0);
+  EXPECT_EQ(r.lambda, lambda);
+  const Eigen::MatrixXd psi(planner.dictionary().psi);
+  Eigen::MatrixXd basis(s.tree.states(), phi.cols() + 20);
+  basis.leftCols(phi.cols()) = phi;
+  for (int k = 0; k < 20; ++k) basis.col(phi.cols() + k) = psi.col(sel[k]);
+  const Eigen::VectorXd coef = basis.colPivHouseholderQr().solve(r.z);
+  EXPECT_LE((basis * coef - r.z).norm(), 1e-9 * r.z.norm());
+  const Eigen::VectorXd res = lambda * r.z - QP * r.z;
+  const Eigen::MatrixXd Psi = basis.rightCols(20);
+  EXPECT_LE((Psi.transpose() * res).norm(), 1e-10 * (Psi.transpose() * r.z).norm());
+  // ... and the Φ_l part is stage 1's, not re-solved: the Φ_l equations do not all hold.
+  EXPECT_GT((phi.transpose() * res).norm(), 1e-8 * (phi.transpose() * r.z).norm());
 }
 
 TEST(LocalizedLocalPlanner, AllWaveletsGiveTheFullResolutionSolution) {
@@ -189,6 +261,7 @@ TEST(LocalizedLocalPlanner, AllWaveletsGiveTheFullResolutionSolution) {
   // Dense (pivoted QR of B). The iterative path on this pencil (dense_max_size = 0) stalls at a
   // residual ~1e-9 with v̂ off by 0.04: cond B is too large for shift-invert (see the header).
   LocalizedLocalOptions o = serial();
+  o.solve = AugmentedSolve::eigenpencil;
   const LocalizedLocalPlanner planner(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o);
   std::vector<std::int64_t> all(static_cast<std::size_t>(planner.dictionary().psi.cols()));
   std::iota(all.begin(), all.end(), 0);
@@ -204,17 +277,21 @@ TEST(LocalizedLocalPlanner, AllWaveletsGiveTheFullResolutionSolution) {
 
 TEST(LocalizedLocalPlanner, OneAndTwoThreadsGiveTheSameBits) {
   const LocalSetup& s = small();
-  LocalizedLocalOptions o1 = serial(), o2 = serial();
-  o2.threads = 2;
-  const LocalizedLocalPlanner a(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o1);
-  const LocalizedLocalPlanner b(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o2);
-  const LocalizedLocalResult ra = a.plan(start_row(*s.f));
-  const LocalizedLocalResult rb = b.plan(start_row(*s.f));
-  EXPECT_EQ(ra.selected, rb.selected);
-  EXPECT_TRUE(ra.occupancy == rb.occupancy);
-  EXPECT_TRUE(ra.scores == rb.scores);
-  EXPECT_TRUE(ra.z == rb.z);
-  EXPECT_EQ(ra.lambda, rb.lambda);
+  for (AugmentedSolve solve : {AugmentedSolve::eigenpencil, AugmentedSolve::known_lambda}) {
+    LocalizedLocalOptions o1 = serial(), o2 = serial();
+    o1.solve = o2.solve = solve;
+    o2.threads = 2;
+    const LocalizedLocalPlanner a(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o1);
+    const LocalizedLocalPlanner b(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o2);
+    const LocalizedLocalResult ra = a.plan(start_row(*s.f));
+    const LocalizedLocalResult rb = b.plan(start_row(*s.f));
+    EXPECT_EQ(ra.selected, rb.selected) << to_string(solve);
+    EXPECT_TRUE(ra.occupancy == rb.occupancy) << to_string(solve);
+    EXPECT_TRUE(ra.scores == rb.scores) << to_string(solve);
+    EXPECT_TRUE(ra.z == rb.z) << to_string(solve);
+    EXPECT_TRUE(ra.v == rb.v) << to_string(solve);
+    EXPECT_EQ(ra.lambda, rb.lambda) << to_string(solve);
+  }
 }
 
 TEST(LocalizedLocalPlanner, BadInputThrows) {
@@ -234,6 +311,8 @@ TEST(LocalizedLocalPlanner, BadInputThrows) {
   expect_input_error(with([](LocalizedLocalOptions& o) { o.score_threshold = 2; }),
                      "score_threshold");
   expect_input_error(with([](LocalizedLocalOptions& o) { o.z_floor = 1; }), "z_floor");
+  expect_input_error(with([](LocalizedLocalOptions& o) { o.lambda = 1.5; }), "lambda");
+  expect_input_error(with([](LocalizedLocalOptions& o) { o.lambda = -0.5; }), "lambda");
   const GalerkinOperators other = GalerkinOperators::build(s.tree, P, s.level - 1, 1);
   expect_input_error([&] { LocalizedLocalPlanner(s.tree, other, P, s.f->task, s.plan, serial()); },
                      "level");
@@ -254,7 +333,10 @@ TEST(LocalizedLocalPlanner, BadInputThrows) {
 
 #ifndef DWPLAN_SANITIZED_BUILD
 // The paper's depth-2 fractal task (2,500 states), the localized tree with default options, the
-// global plan at the room level, the robot at the start room centre (apps/fractal_local_stage.cpp).
+// global plan at the room level, the robot at the start room centre (apps/fractal_local_stage.cpp):
+// issue 15's target (occupancy-weighted and on-the-way |v − v̂| cut by ≥ 50 %, ≤ 10 % of |X|
+// functions added) for the defaults, and the comparison table of the header (the eigenpencil
+// with its old defaults and its long horizon; the Bellman region refiner on the same plan).
 TEST(LocalizedLocalPlanner, DepthTwoFractalTarget) {
   LocalizedTreeOptions to;
   to.threads = 2;
@@ -268,49 +350,94 @@ TEST(LocalizedLocalPlanner, DepthTwoFractalTarget) {
   Eigen::VectorXd on_the_way = Eigen::VectorXd::Zero(w.states.rows());
   for (Eigen::Index n = 0; n < on_the_way.size(); ++n)
     if (std::find(path.begin(), path.end(), w.room[n]) != path.end()) on_the_way[n] = 1;
-  // The weights: the occupancy over the default k_LP = 4 · 2^l (where the robot goes next).
+  const Eigen::SparseVector<double> p = start_row(*s.f);
+  const std::int64_t n = s.tree.states();
+  // The weights: the occupancy over k_LP = 4 · 2^l (where the robot goes next), the same for
+  // every row whatever horizon the row itself uses.
   LocalizedLocalOptions o;
   o.threads = 2;
-  const LocalizedLocalPlanner defaults(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o);
-  const LocalizedLocalResult rd = defaults.plan(start_row(*s.f));
-  const Eigen::VectorXd& d = rd.occupancy;
+  const LocalizedLocalPlanner horizon(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o);
+  const Eigen::VectorXd d = occupancy_from_transposed(
+      horizon.optimal_transposed(), optimal_first_step_from_values(p, s.plan.v), 4 << s.level, 2);
   struct Row {
     double occ_before, occ_after, way_before, way_after;
   };
-  const auto row = [&](const char* name, const LocalizedLocalResult& r) {
+  const auto row = [&](const char* name, const Eigen::VectorXd& v, std::int64_t added,
+                       double seconds) {
     const Row e{weighted_value_error(s.v, s.plan.v, d).mean_abs_offset,
-                weighted_value_error(s.v, r.v, d).mean_abs_offset,
+                weighted_value_error(s.v, v, d).mean_abs_offset,
                 weighted_value_error(s.v, s.plan.v, on_the_way).mean_abs_offset,
-                weighted_value_error(s.v, r.v, on_the_way).mean_abs_offset};
+                weighted_value_error(s.v, v, on_the_way).mean_abs_offset};
     std::printf(
-        "%s: level %d (%lld bases), k_LP %d, %lld wavelets (%.1f %% of |X|), occupancy-weighted "
-        "%.4f -> %.4f, on the way %.4f -> %.4f, nonpositive %lld, lambda %.8f (global %.8f, "
-        "exact %.8f), %.3f s\n",
-        name, s.level, static_cast<long long>(s.tree.dim(s.level)), r.k_lp,
-        static_cast<long long>(r.wavelets),
-        100.0 * static_cast<double>(r.wavelets) / static_cast<double>(s.tree.states()),
-        e.occ_before, e.occ_after, e.way_before, e.way_after, static_cast<long long>(r.nonpositive),
-        r.lambda, s.plan.lambda, s.f->exact.lambda, r.seconds);
-    EXPECT_EQ(r.status, EigenStatus::converged) << r.message;
-    EXPECT_LE(r.wavelets, s.tree.states() / 10);
-    EXPECT_EQ(r.rank, r.dim);
+        "| %-44s | %5lld (%4.1f %%) | %.3f -> %.3f (%+4.0f %%) | %.3f -> %.3f (%+4.0f %%) "
+        "| %.3f s |\n",
+        name, static_cast<long long>(added),
+        100.0 * static_cast<double>(added) / static_cast<double>(n), e.occ_before, e.occ_after,
+        100 * (e.occ_after / e.occ_before - 1), e.way_before, e.way_after,
+        100 * (e.way_after / e.way_before - 1), seconds);
     return e;
   };
-  // Defaults (k_LP = 4 · 2^l, 10 % of |X|): issue 15's target is NOT met. Measured: occupancy-
-  // weighted 0.250 → 0.629, on the way 0.382 → 0.602, 640 entries completed, λ̂ unchanged
-  // (0.991392; exact 0.991932): within 1024 steps the occupancy never reaches the goal, whose
-  // unresolved 0-cost disk sets the value scale, and B w goes negative where wavelets are added.
-  row("defaults", rd);
-  // A horizon that reaches the goal (k_LP = 16 · 2^l = 4096 steps) and 1 % of |X|: λ̂ becomes
-  // 0.991929 and the on-the-way error drops by 2/3 (0.382 → 0.125), the occupancy-weighted by 40 %
-  // (0.250 → 0.150): still short of 50 %. Not monotone in K (10 wavelets: 0.51; 35: 0.18).
-  LocalizedLocalOptions tuned = o;
-  tuned.k_lp = 16 << s.level;
-  tuned.top_k = s.tree.states() / 100;
-  const LocalizedLocalPlanner tuned_planner(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, tuned);
-  const Row t = row("k_LP 16 * 2^l, K = 1 % of |X|", tuned_planner.plan(start_row(*s.f)));
-  EXPECT_LE(t.way_after, 0.5 * t.way_before);
-  EXPECT_LE(t.occ_after, 0.7 * t.occ_before);
+  const auto alg3 = [&](const char* name, const LocalizedLocalOptions& opt) {
+    const LocalizedLocalPlanner planner(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, opt);
+    const LocalizedLocalResult r = planner.plan(p);
+    EXPECT_EQ(r.status, EigenStatus::converged) << name << ": " << r.message;
+    EXPECT_LE(r.wavelets, n / 10) << name;
+    std::printf(
+        "  %s: %s, k_LP %d, lambda %.9f (%s, %.3f s; plan %.9f, level l %.9f, exact %.9f), "
+        "nonpositive %lld, completed %lld\n",
+        name, r.method.c_str(), r.k_lp, r.lambda, planner.lambda_source().c_str(),
+        planner.goal_eigenvalue_seconds(), s.plan.lambda, s.plan.levels.front().lambda,
+        s.f->exact.lambda, static_cast<long long>(r.nonpositive),
+        static_cast<long long>(r.completed));
+    return std::make_pair(r, row(name, r.v, r.wavelets, planner.setup_seconds() + r.seconds));
+  };
+  std::printf("| method | added (share of |X|) | occupancy-weighted | on the way | time |\n");
+  LocalizedLocalOptions old_defaults = o;
+  old_defaults.solve = AugmentedSolve::eigenpencil;
+  old_defaults.k_lp = 4 << s.level;
+  old_defaults.max_share = 0.1;
+  alg3("Alg. 3 eigenpencil, k_LP 4*2^l, K 10 %", old_defaults);
+  LocalizedLocalOptions long_horizon = old_defaults;
+  long_horizon.k_lp = 16 << s.level;
+  long_horizon.top_k = n / 100;
+  alg3("Alg. 3 eigenpencil, k_LP 16*2^l, K 1 %", long_horizon);
+  // The defaults (known_lambda, k_LP = 4 · 2^l, K = 1 % of |X|): issue 15's target. Measured
+  // 0.250 → 0.089 (−65 %) and 0.382 → 0.140 (−63 %), λ = the exact one to 1e-9.
+  const auto [rd, e] = alg3("Alg. 3 known lambda (defaults)", o);
+  EXPECT_LE(e.occ_after, 0.5 * e.occ_before);
+  EXPECT_LE(e.way_after, 0.5 * e.way_before);
+  EXPECT_LE(rd.wavelets, n / 10);
+  EXPECT_GT(rd.wavelets, 0);
+  EXPECT_EQ(rd.method, "known_lambda");
+  EXPECT_NEAR(rd.lambda, s.f->exact.lambda, 1e-9 * s.f->exact.lambda);
+  // The same with 10 % of |X| (the issue's cap): the wavelet stage then spoils more than it fixes
+  // (see the header); printed for the table.
+  LocalizedLocalOptions ten = o;
+  ten.max_share = 0.1;
+  alg3("Alg. 3 known lambda, K 10 %", ten);
+  // 1 and 2 threads: the same bits on this task too.
+  LocalizedLocalOptions serial_o = o;
+  serial_o.threads = 1;
+  const LocalizedLocalPlanner serial_planner(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan,
+                                             serial_o);
+  const LocalizedLocalResult r1 = serial_planner.plan(p);
+  EXPECT_EQ(r1.selected, rd.selected);
+  EXPECT_TRUE(r1.v == rd.v);
+  // The refinement + region method (bellman_region_refiner.hpp) on the same plan.
+  // With the plan's λ (here λ̂_l: the plan's goal problem stops at 25 % of |X| unconverged) and
+  // with the goal's λ the known_lambda solve uses.
+  for (bool goal_lambda : {false, true})
+    for (double share : {0.01, 0.06, 0.1}) {
+      BellmanRegionOptions bo;
+      bo.max_region_share = share;
+      bo.threads = 2;
+      const BellmanRegionRefiner refiner(s.f->chain.P, s.f->task, s.plan.v,
+                                         goal_lambda ? rd.lambda : s.plan.lambda, bo);
+      const RegionRefinement rr = refiner.refine(p);
+      const std::string name = "Bellman region " + std::to_string(static_cast<int>(100 * share)) +
+                               " %, " + (goal_lambda ? "goal lambda" : "plan lambda");
+      row(name.c_str(), rr.v, rr.region_states, rr.seconds);
+    }
 }
 #endif
 

@@ -1,6 +1,7 @@
 // Algorithm 3 on the localized tree (dwplan/local/localized_local_planner.hpp): scores and
-// selection (lines 11–12), the augmented Galerkin pencil on B = [Φ_l, Ψ_LP] (line 13) and ẑ = B w
-// unpacked in the log domain with the nonpositive policy (line 14).
+// selection (lines 11–12), then line 13 either as the augmented Galerkin pencil on
+// B = [Φ_l, Ψ_LP] (eigenpencil) or as the two known-λ linear solves on span B (known_lambda, the
+// default; "Known λ" in the header), and ẑ unpacked with the nonpositive policy (line 14).
 #include "dwplan/local/localized_local_planner.hpp"
 
 #include <Eigen/Dense>
@@ -14,8 +15,20 @@
 
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/parallel.hpp"
+#include "dwplan/planning/goal_eigenvalue.hpp"
 
 namespace dwplan {
+
+const char* to_string(AugmentedSolve solve) {
+  switch (solve) {
+    case AugmentedSolve::eigenpencil:
+      return "eigenpencil";
+    case AugmentedSolve::known_lambda:
+      return "known_lambda";
+  }
+  return "?";
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -177,6 +190,40 @@ LocalizedLocalPlanner::LocalizedLocalPlanner(const LocalizedTree& tree,
   v_global_ = plan.v;
   w_l_ = plan.levels.front().w;
   lambda_global_ = plan.lambda;
+  // Checked here, not in validate(): validate() lives with the occupancy code.
+  DWPLAN_REQUIRE(options_.lambda == 0 || (options_.lambda > 0 && options_.lambda <= 1),
+                 "lambda = " << options_.lambda << " must be 0 (the plan's) or in (0, 1]");
+  options_.goal_eigenvalue_options.validate();
+  if (options_.solve == AugmentedSolve::known_lambda) {
+    if (options_.lambda > 0) {
+      lambda_known_ = options_.lambda;
+      lambda_source_ = "option";
+    } else if (plan.lambda != plan.levels.front().lambda && plan.lambda > 0) {
+      // plan_galerkin replaced λ̂_l by the goal's λ (GalerkinPlannerOptions::goal_eigenvalue).
+      lambda_known_ = plan.lambda;
+      lambda_source_ = "plan";
+    } else {
+      // The plan kept λ̂_l (its goal problem did not converge within its max_share, as at depth
+      // 2 with the default 0.25): the goal's Dirichlet problems here, seeded at the least v̂.
+      const Eigen::VectorXd z_start = (-(v_global_.array() - v_global_.minCoeff())).exp().matrix();
+      const GoalEigenvalue g = goal_region_eigenvalue(P, weights_, least_value_states(v_global_),
+                                                      options_.goal_eigenvalue_options, z_start);
+      lambda_known_ = g.lambda;
+      lambda_source_ = g.converged ? "goal" : "goal (not converged: " + g.message + ")";
+      goal_eigenvalue_seconds_ = g.seconds;
+    }
+    DWPLAN_REQUIRE(std::isfinite(lambda_known_) && lambda_known_ > 0,
+                   "lambda for known_lambda = " << lambda_known_ << " must be finite and > 0");
+    // The goal's Φ_l function: anchored at the least v̂ (ties: the lower column).
+    const std::vector<std::int64_t>& anchors = tree.anchors(level_);
+    for (Eigen::Index j = 1; j < tree.dim(level_); ++j)
+      if (v_global_[anchors[static_cast<std::size_t>(j)]] <
+          v_global_[anchors[static_cast<std::size_t>(goal_function_)]])
+        goal_function_ = j;
+    solve_known_lambda_coarse();
+  } else {
+    lambda_known_ = plan.lambda;
+  }
   P_star_t_ = optimal_transition_transposed(P, v_global_);
   dictionary_ = localized_wavelet_dictionary(tree, level_);
   // The Φ_l block: the global plan's M_l (region rows only) and Φ_lᵀΦ_l of the same unpacked Φ_l,
@@ -189,7 +236,7 @@ LocalizedLocalPlanner::LocalizedLocalPlanner(const LocalizedTree& tree,
   setup_seconds_ = since(t0);
 }
 
-AugmentedPencil LocalizedLocalPlanner::pencil(const std::vector<std::int64_t>& selected) const {
+void LocalizedLocalPlanner::check_selection(const std::vector<std::int64_t>& selected) const {
   const std::int64_t candidates = dictionary_.psi.cols();
   std::vector<char> seen(static_cast<std::size_t>(candidates), 0);
   for (std::int64_t c : selected) {
@@ -198,6 +245,10 @@ AugmentedPencil LocalizedLocalPlanner::pencil(const std::vector<std::int64_t>& s
     DWPLAN_REQUIRE(!seen[static_cast<std::size_t>(c)], "selected wavelet " << c << " repeats");
     seen[static_cast<std::size_t>(c)] = 1;
   }
+}
+
+AugmentedPencil LocalizedLocalPlanner::pencil(const std::vector<std::int64_t>& selected) const {
+  check_selection(selected);
   const SparseMatrixD psi = select_columns(dictionary_.psi, selected);
   const SparseMatrixD p_psi = P_ * psi;
   const SparseMatrixD q_p_psi = weights_.asDiagonal() * p_psi;
@@ -239,6 +290,161 @@ AugmentedPencil LocalizedLocalPlanner::pencil(const std::vector<std::int64_t>& s
   return out;
 }
 
+namespace {
+
+// y = A⁻¹ b by partial-pivot LU plus one refinement step; the relative residual in `residual`.
+Eigen::VectorXd lu_solve(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, double& residual) {
+  const Eigen::PartialPivLU<Eigen::MatrixXd> lu(A);
+  Eigen::VectorXd y = lu.solve(b);
+  const Eigen::VectorXd defect = b - A * y;
+  y += lu.solve(defect);
+  residual = (A * y - b).norm() / std::max(b.norm(), 1e-300);
+  return y;
+}
+
+// An orthonormal basis of span X (column-pivoted Householder QR, pivots ≤ tol · the largest
+// dropped).
+Eigen::MatrixXd orthonormal_basis(const Eigen::MatrixXd& X, double tol) {
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(X);
+  qr.setThreshold(std::max(tol, 1e-300));
+  return qr.householderQ() * Eigen::MatrixXd::Identity(X.rows(), qr.rank());
+}
+
+}  // namespace
+
+// Stage 1 of "Known λ" (the header): u₀ = φ_g / ‖φ_g‖ (g: the goal's function), U₁ = an
+// orthonormal basis of span Φ_l ⊖ u₀, and U₁ᵀ (λ I − Q P)(u₀ + U₁ y) = 0: every Φ_l equation but
+// the goal's. It does not depend on the robot: once per planner. Dense, unbalanced.
+void LocalizedLocalPlanner::solve_known_lambda_coarse() {
+  const double lam = lambda_known_;
+  const Eigen::MatrixXd phi(tree_.scaling_functions(level_));
+  const Eigen::Index states = phi.rows(), n_l = phi.cols();
+  const Eigen::VectorXd u0 = phi.col(goal_function_) / phi.col(goal_function_).norm();
+  Eigen::MatrixXd rest(states, std::max<Eigen::Index>(n_l - 1, 0));
+  for (Eigen::Index j = 0, c = 0; j < n_l; ++j)
+    if (j != goal_function_) rest.col(c++) = phi.col(j);
+  rest -= u0 * (u0.transpose() * rest);
+  const Eigen::MatrixXd U1 = orthonormal_basis(rest, options_.rank_tolerance);
+  const Eigen::VectorXd qpu0 = weights_.cwiseProduct(P_ * u0);
+  const Eigen::MatrixXd A1 = lam * Eigen::MatrixXd::Identity(U1.cols(), U1.cols()) -
+                             U1.transpose() * (weights_.asDiagonal() * (P_ * U1));
+  const Eigen::VectorXd y1 = lu_solve(A1, U1.transpose() * qpu0, coarse_residual_);
+  z_coarse_ = u0 + U1 * y1;
+  if (z_coarse_.sum() < 0) z_coarse_ = -z_coarse_;
+  coarse_rank_ = 1 + U1.cols();
+}
+
+namespace {
+
+// Stage 2 of "Known λ": U₂ = an orthonormal basis of span Ψ_LP (psi: |X| × K), which lives on
+// the rows R of the selected wavelets' supports, and U₂ᵀ (λ I − Q P)(z₀ + U₂ c) = 0 with z₀
+// fixed: only (Q P)_RR enters. Returns z₀ + U₂ c; rank and residual through the pointers.
+Eigen::VectorXd known_lambda_wavelets(const SparseMatrixD& psi, const Eigen::VectorXd& z0,
+                                      double lam, const TransitionMatrix& P,
+                                      const Eigen::VectorXd& weights, double rank_tol,
+                                      std::int64_t* rank, double* residual) {
+  Eigen::VectorXd z = z0;
+  const Eigen::Index states = psi.rows(), k = psi.cols();
+  *rank = 0;
+  *residual = 0;
+  if (k == 0) return z;
+  std::vector<Eigen::Index> rows;
+  std::vector<Eigen::Index> map(static_cast<std::size_t>(states), -1);
+  for (Eigen::Index c = 0; c < k; ++c)
+    for (SparseMatrixD::InnerIterator it(psi, c); it; ++it)
+      if (map[static_cast<std::size_t>(it.row())] < 0) {
+        map[static_cast<std::size_t>(it.row())] = 0;
+        rows.push_back(it.row());
+      }
+  std::sort(rows.begin(), rows.end());
+  const Eigen::Index nr = static_cast<Eigen::Index>(rows.size());
+  for (Eigen::Index i = 0; i < nr; ++i) map[static_cast<std::size_t>(rows[i])] = i;
+  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(nr, k);
+  for (Eigen::Index c = 0; c < k; ++c)
+    for (SparseMatrixD::InnerIterator it(psi, c); it; ++it)
+      dense(map[static_cast<std::size_t>(it.row())], c) = it.value();
+  const Eigen::MatrixXd U2 = orthonormal_basis(dense, rank_tol);
+  std::vector<Eigen::Triplet<double>> t;
+  Eigen::VectorXd r0(nr);  // ((λ I − Q P) z₀)_R
+  for (Eigen::Index i = 0; i < nr; ++i) {
+    const Eigen::Index n = rows[static_cast<std::size_t>(i)];
+    double qpz = 0;
+    for (TransitionMatrix::InnerIterator it(P, n); it; ++it) {
+      qpz += it.value() * z0[it.col()];
+      const Eigen::Index m = map[static_cast<std::size_t>(it.col())];
+      if (m >= 0) t.emplace_back(i, m, weights[n] * it.value());
+    }
+    r0[i] = lam * z0[n] - weights[n] * qpz;
+  }
+  SparseMatrixD qp_rr(nr, nr);
+  qp_rr.setFromTriplets(t.begin(), t.end());
+  const Eigen::MatrixXd A2 =
+      lam * Eigen::MatrixXd::Identity(U2.cols(), U2.cols()) - U2.transpose() * (qp_rr * U2);
+  const Eigen::VectorXd c = lu_solve(A2, -(U2.transpose() * r0), *residual);
+  const Eigen::VectorXd dz = U2 * c;
+  for (Eigen::Index i = 0; i < nr; ++i) z[rows[static_cast<std::size_t>(i)]] += dz[i];
+  *rank = U2.cols();
+  return z;
+}
+
+}  // namespace
+
+LocalizedLocalResult LocalizedLocalPlanner::solve_known(const std::vector<std::int64_t>& selected,
+                                                        std::chrono::steady_clock::time_point t0,
+                                                        LocalizedLocalResult& r) const {
+  check_selection(selected);
+  for (std::int64_t c : selected)
+    r.selected_ids.push_back(dictionary_.ids[static_cast<std::size_t>(c)]);
+  const Eigen::Index n_l = tree_.dim(level_);
+  const SparseMatrixD psi = select_columns(dictionary_.psi, selected);
+  r.dim = n_l + psi.cols();
+  r.wavelets = psi.cols();
+  r.nnz = 0;
+  r.method = "known_lambda";
+  r.lambda = lambda_known_;
+  r.form_seconds = since(t0);
+  const auto t1 = Clock::now();
+  std::int64_t rank = 0;
+  double residual = 0;
+  Eigen::VectorXd z_raw = known_lambda_wavelets(psi, z_coarse_, lambda_known_, P_, weights_,
+                                                options_.rank_tolerance, &rank, &residual);
+  r.rank = coarse_rank_ + rank;
+  r.residual = std::max(coarse_residual_, residual);
+  r.iterations = 1;
+  if (!z_raw.allFinite()) {
+    r.status = EigenStatus::numerical_issue;
+    r.message = "the known-lambda solution is not finite; the global plan is kept";
+  } else if (r.residual <= options_.tolerance) {
+    r.status = EigenStatus::converged;
+  } else {
+    r.status = EigenStatus::not_converged;
+    r.message = "known-lambda system residual " + std::to_string(r.residual) + " above tolerance";
+  }
+  r.solve_seconds = since(t1);
+  const auto t2 = Clock::now();
+  FlooredDesirability f;
+  const double top = z_raw.allFinite() ? z_raw.maxCoeff() : 0.0;
+  if (top > 0) {
+    z_raw /= top;
+    f = apply_nonpositive_policy(options_.nonpositive_policy, P_, weights_, lambda_known_, z_raw,
+                                 options_.z_floor);
+  } else {
+    f.v = v_global_;
+    f.z = (-(v_global_.array() - v_global_.minCoeff())).exp().matrix();
+    f.nonpositive = static_cast<std::int64_t>(v_global_.size());
+    if (r.status == EigenStatus::converged) r.status = EigenStatus::numerical_issue;
+    r.message = "the known-lambda solution has no positive entry; the global plan is kept";
+  }
+  r.z = std::move(f.z);
+  r.v = std::move(f.v);
+  r.nonpositive = f.nonpositive;
+  r.floored = f.floored;
+  r.completed = f.completed;
+  r.unpack_seconds = since(t2);
+  r.seconds = since(t0);
+  return r;
+}
+
 LocalizedLocalResult LocalizedLocalPlanner::solve(const std::vector<std::int64_t>& selected) const {
   const auto t0 = Clock::now();
   LocalizedLocalResult r;
@@ -246,6 +452,7 @@ LocalizedLocalResult LocalizedLocalPlanner::solve(const std::vector<std::int64_t
   r.k_lp = k_lp_;
   r.candidate_wavelets = dictionary_.psi.cols();
   r.selected = selected;
+  if (options_.solve == AugmentedSolve::known_lambda) return solve_known(selected, t0, r);
   const AugmentedPencil pen = pencil(selected);  // validates `selected` (InputError) first
   for (std::int64_t c : selected)
     r.selected_ids.push_back(dictionary_.ids[static_cast<std::size_t>(c)]);

@@ -7,10 +7,39 @@
 //   d   = (1/k_LP) Σ_{k=1}^{k_LP} Pr(x[k] | x_cur, π*)          (eq. opt_tran2, Alg. 3 lines 3–10)
 //   s   = d |Ψ_{0:l−1}|, Ψ_j = tree.wavelet_functions(j)        (Alg. 3 line 11)
 //   Ψ_LP ⊂ Ψ_{0:l−1} by score (top-K or a threshold)           (Alg. 3 line 12)
-//   (Bᵀ Q P B) w = λ (Bᵀ B) w,  B = [Φ_l, Ψ_LP], from [w_l; 0]  (Alg. 3 line 13, as a pencil)
+//   z ∈ span B,  B = [Φ_l, Ψ_LP]: the top eigenpair of (Bᵀ Q P B, Bᵀ B) from [w_l; 0]
+//     (AugmentedSolve::eigenpencil, Alg. 3 line 13 as a pencil), or the known-λ solve below
+//     (AugmentedSolve::known_lambda, the default)
 //   ẑ   = B w, with the planner's nonpositive policy             (Alg. 3 line 14)
 // With V_j = V_{j+1} ⊕ W_j on this tree, [Φ_l, Ψ_{l−1}, …, Ψ_0] spans V_0: adding every wavelet
-// gives the full-resolution solution, adding none gives the global plan.
+// gives the full-resolution solution (eigenpencil), adding none gives the global plan.
+//
+// Known λ (AugmentedSolve::known_lambda; a deviation from Alg. 3 line 13, which finds λ̂ with z).
+// Why: the net per-step cost outside the goal is h q + log λ ≈ 1.8e-3 on the fractal chains, so
+// an error of 5e-4 in λ̂ tilts v by a third; the augmented pencil's λ̂ is fixed by the goal's 0-cost
+// disk, which V_l does not resolve and which the occupancy over k_LP steps from the robot does not
+// reach, so it stays the global plan's (depth 2: 0.991393 against the exact 0.991932), and every
+// wavelet added near the robot then fits local detail to the wrong slope (B w goes negative).
+// What instead, with λ from the goal's Dirichlet problems (planning/goal_eigenvalue.hpp: the
+// plan's PlanResult::lambda when plan_galerkin replaced λ̂_l by it, else computed here with
+// LocalizedLocalOptions::goal_eigenvalue_options; or LocalizedLocalOptions::lambda):
+//   stage 1 (Φ_l): u₀ = φ_g/‖φ_g‖, φ_g the Φ_l function anchored at the least v̂ (the goal's),
+//     U₁ an orthonormal basis of span Φ_l ⊖ u₀, and U₁ᵀ (λ I − Q P)(u₀ + U₁ y) = 0: the Galerkin
+//     equations of the linear Bellman equation (λ I − Q P) z = 0 on V_l, all but the goal's
+//     (which absorbs what V_l cannot represent there), the goal's coefficient as the boundary.
+//     At full resolution this is the Dirichlet problem the exact z solves; at λ = λ̂_l it returns
+//     the global plan.
+//   stage 2 (Ψ_LP): U₂ an orthonormal basis of span Ψ_LP (it lives on the rows R of the selected
+//     supports) and U₂ᵀ (λ I − Q P)(z₀ + U₂ c) = 0 with stage 1's z₀ fixed: only (Q P)_RR enters.
+//   ẑ = z₀ + U₂ c ∈ span [Φ_l, Ψ_LP]; the scores and the selection are Alg. 3's. The
+//   completion of nonpositive entries uses the same λ (honest: no second λ̂). Both solves are
+//   dense and unbalanced (pivoted QR, LU; |X| × |X_l| and |R| × |Ψ_LP|): fine while v̂ spans
+//   ≲ 30 (the dense_qr path's limit); no balanced or sparse path yet.
+// Tried and measured worse (depth-2 test below): the wavelets
+// solved together with Φ_l at known λ (all coefficients but the goal's free) — B w negative on
+// 36–756 states from K = 25 on; Φ_l fixed at the global plan's w_l (−29 % / −31 % at best); the
+// pencil or the least-squares residual in the balanced variables s = z / ẑ (weights e^{v̂}
+// blow up the coarse functions' tails: a spurious λ̂ = 1.016); the basis diag(ẑ) B.
 //
 // Where it differs from the orthonormal LocalPlanner (dwplan/local/local_planner.hpp), and why:
 //  - The Galerkin pencil with G = BᵀB on the right, not the Euclidean projection BᵀQPB alone:
@@ -38,22 +67,42 @@
 //   LocalizedLocalPlanner local(tree, ops, P, task, global, {});  // P*, M_l, Ψ_{0:l−1}: once
 //   LocalizedLocalResult r = local.plan(p_passive);   // per re-plan; r.v is the local v̂
 //
-// Measured (tests/localized_local_planner_test.cpp, depth-2 fractal, room level l = 8, 25 bases;
-// errors = mean |v − v̂| after the weighted-median offset, weights = the occupancy over 4 · 2^l
-// steps / the rooms on the way):
-//   defaults (k_LP = 4 · 2^l, K = 10 % of |X|):  0.250 → 0.629, 0.382 → 0.602, 640 completed
-//   k_LP = 16 · 2^l, K = 1 % of |X|:             0.250 → 0.150, 0.382 → 0.125, none completed
-// Within 4 · 2^l steps the occupancy never reaches the goal, whose 0-cost disk V_l cannot resolve
-// and which sets the value scale (λ̂ stays 0.991392, exact 0.991932), and B w goes negative where
-// many wavelets are added; a horizon that reaches the goal fixes λ̂. Not monotone in K.
-// Cost (bench/localized_local_benchmark.cpp, depth 3): 2.4 s with k_LP = 16 · 2^l, K = 1 % (the
-// room-level global plan takes 17 ms); the defaults reach dim 1,375 > dense_max_size and the
-// shift-invert path stalls on the ill-conditioned pencil.
+// Measured (tests/localized_local_planner_test.cpp, DepthTwoFractalTarget: depth-2 fractal,
+// 2,500 states, room level l = 8, 25 bases, robot at the start room centre; errors = mean
+// |v − v̂| after the weighted-median offset, weights = the occupancy over 4 · 2^l steps / the rooms
+// on the way; the Bellman region (bellman_region_refiner.hpp) on the same plan; time = setup +
+// one re-plan, 2 threads, Release, beside other jobs):
+//   method                         added  occupancy-weighted on the way        time
+//   eigenpencil, 4·2^l, K 10 % (old) 250 fn 0.250→0.629 +151 % 0.382→0.602 +58 % 0.23 s
+//   eigenpencil, 16·2^l, K 1 %     25 fn  0.250→0.150 −40 %  0.382→0.125 −67 % 0.17 s
+//   known_lambda (defaults)        25 fn  0.250→0.089 −65 %  0.382→0.140 −63 % 0.20 s
+//   known_lambda, K 10 %           250 fn 0.250→0.436 +74 %  0.382→0.236 −38 % 0.29 s
+//   Bellman region 6 %, plan λ     150 st 0.250→0.182 −27 %  0.382→0.389 +2 %  1 ms
+//   Bellman region 10 %, plan λ    250 st 0.250→0.159 −37 %  0.382→0.367 −4 %  1 ms
+//   Bellman region 6 %, goal λ     150 st 0.250→0.110 −56 %  0.382→0.366 −4 %  1 ms
+//   Bellman region 10 %, goal λ    250 st 0.250→0.087 −65 %  0.382→0.325 −15 % 1 ms
+// (fn = wavelets added to the 25 Φ_l functions, st = states re-solved; plan λ = λ̂_l here:
+// the plan's own goal problem stops unconverged at its max_share 0.25 at depth 2, so the plan
+// keeps λ̂_l; the known_lambda setup solves it to 1e-9 with max_share 1: λ = 0.991931763, exact
+// 0.991931763, in 0.16 s of the 0.20 s.) known_lambda in K (k_LP = 4 · 2^l), occupancy / route:
+//   K = 1: −37 / −60 %, 10: −57 / −63, 15: −61 / −63, 25: −65 / −63, 35: −65 / −63,
+//   50: −56 / −64, 75: −40 / −62, 100: −46 / −64, 150: −13 / −60, 250: +74 / −38;
+// k_LP = 8 · 2^l: K = 10 … 50 between −52 and −69 % / −61 … −66 %; 16 · 2^l: erratic (the
+// occupancy then sits at the goal). Many wavelets still go wrong: the Euclidean Galerkin weights
+// the residual by z itself, and near the robot z is e^{−v} small, so its absolute error there
+// exceeds z (the relative best approximation in span B would give −89 % / −76 % at K = 10 %).
+// Cost (bench/localized_local_benchmark.cpp, DWPLAN_BENCH_DEPTHS=3, 12,500 states, 125 bases,
+// 2 threads, beside other jobs): defaults 0.46 s = setup 0.19 s (P*, the dictionary, M_l, stage 1;
+// λ from the plan) + re-plan 0.27 s (occupancy 0.22 s = 1,024 sparse steps, stage 2 0.03 s,
+// completion 0.02 s) against the room-level global plan 0.29 s (its goal eigenvalue included):
+// the re-plan alone is cheaper than the plan, setup + re-plan is 1.6×, and the occupancy is what
+// to shorten next. The eigenpencil at k_LP 16 · 2^l: 1.7 s.
 //
 // Every parallel loop writes disjoint outputs in a fixed order: 1 and 2 threads give the same bits.
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
+#include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -63,13 +112,39 @@
 #include "dwplan/local/local_plan_options.hpp"
 #include "dwplan/planning/desirability_policy.hpp"
 #include "dwplan/planning/galerkin_planner.hpp"
+#include "dwplan/planning/goal_eigenvalue.hpp"
 #include "dwplan/planning/multiscale_planner.hpp"
 #include "dwplan/planning/task.hpp"
 #include "dwplan/tree/localized_tree.hpp"
 
 namespace dwplan {
 
+/// How Alg. 3 line 13 finds w on span B, B = [Φ_l, Ψ_LP] (see "Known λ" in the header).
+enum class AugmentedSolve {
+  /// The paper's eigenproblem: the top pair of (BᵀQPB, BᵀB), λ̂ from the pencil itself.
+  eigenpencil,
+  /// The linear Bellman equation (λ I − Q P) z = 0 at a known λ (the goal's), z ∈ span B: stage
+  /// 1 on Φ_l with the goal's equation dropped (once per planner), stage 2 on Ψ_LP with stage
+  /// 1's z₀ fixed (per re-plan). Two dense linear solves; see "Known λ" at the top.
+  known_lambda
+};
+const char* to_string(AugmentedSolve solve);  ///< "eigenpencil" or "known_lambda"
+
 struct LocalizedLocalOptions {
+  /// Alg. 3 line 13 (see AugmentedSolve). known_lambda is the measured best (header table).
+  AugmentedSolve solve = AugmentedSolve::known_lambda;
+  /// λ for known_lambda (and its Bellman completion), in (0, 1]; 0 = PlanResult::lambda when
+  /// plan_galerkin replaced λ̂_l by the goal's λ (it differs from plan.levels[0].lambda), else
+  /// goal_region_eigenvalue computed in the constructor (seeds: least_value_states(plan.v)).
+  double lambda = 0;
+  /// known_lambda, when neither `lambda` nor the plan gives λ: goal_region_eigenvalue's balls.
+  /// max_share 1 (not the planner's 0.25): at depth 2 the balls need more than a quarter of
+  /// |X| to settle to 1e-9.
+  GoalEigenvalueOptions goal_eigenvalue_options = [] {
+    GoalEigenvalueOptions g;
+    g.max_share = 1.0;
+    return g;
+  }();
   /// k_LP in fine steps (≥ 1). 0 = the default 4 · 2^l (level l's functions diffuse over 2^l
   /// steps; four of them are about the time the robot needs to leave its room).
   int k_lp = 0;
@@ -77,8 +152,9 @@ struct LocalizedLocalOptions {
   /// K for top_k (≥ 0). 0 = ⌊max_share · |X|⌋. Capped at the candidates and at max_share · |X|.
   std::int64_t top_k = 0;
   double score_threshold = 0.05;  ///< threshold: s ≥ this · max s (and s > 0), in (0, 1]
-  /// At most ⌊max_share · |X|⌋ wavelets are added, whatever the selection, in (0, 1].
-  double max_share = 0.1;
+  /// At most ⌊max_share · |X|⌋ wavelets are added, whatever the selection, in (0, 1]. Default
+  /// 1 %: the measured best of known_lambda (the header's table; the issue allows up to 10 %).
+  double max_share = 0.01;
   bool balanced = true;          ///< the balanced pencil and log-domain unpacking (see the header)
   double tolerance = 1e-10;      ///< pencil residual ‖M w − λ G w‖ / ‖G w‖, > 0
   int max_iterations = 300;      ///< inverse-iteration steps (≥ 1)
@@ -171,6 +247,11 @@ class LocalizedLocalPlanner {
   const LocalizedWaveletDictionary& dictionary() const { return dictionary_; }
   const TransitionMatrix& optimal_transposed() const { return P_star_t_; }
   double setup_seconds() const { return setup_seconds_; }
+  /// λ of known_lambda and where it came from: "option", "plan" (PlanResult::lambda, the
+  /// plan's goal eigenvalue), "goal" (computed here), or "pencil" (eigenpencil: unused).
+  double known_lambda() const { return lambda_known_; }
+  const std::string& lambda_source() const { return lambda_source_; }
+  double goal_eigenvalue_seconds() const { return goal_eigenvalue_seconds_; }  ///< in setup
 
  private:
   const LocalizedTree& tree_;
@@ -185,6 +266,18 @@ class LocalizedLocalPlanner {
   LocalizedWaveletDictionary dictionary_;
   SparseMatrixD M_l_, G_l_, phi_t_, k_t_;  // M_l, Φ_lᵀΦ_l, Φ_lᵀ, K_lᵀ (= rows of P Φ_l)
   double setup_seconds_ = 0;
+  double lambda_known_ = 0;  // λ of AugmentedSolve::known_lambda
+  std::string lambda_source_ = "pencil";
+  double goal_eigenvalue_seconds_ = 0;
+  Eigen::Index goal_function_ = 0;  // the Φ_l column anchored at the least v̂
+  Eigen::VectorXd z_coarse_;        // known_lambda's stage 1 (|X|, unbalanced)
+  double coarse_residual_ = 0;
+  std::int64_t coarse_rank_ = 0;
+  void solve_known_lambda_coarse();
+  void check_selection(const std::vector<std::int64_t>& selected) const;
+  LocalizedLocalResult solve_known(const std::vector<std::int64_t>& selected,
+                                   std::chrono::steady_clock::time_point t0,
+                                   LocalizedLocalResult& r) const;
 };
 
 }  // namespace dwplan
