@@ -39,8 +39,8 @@ dwplan_add_test(tree_file_tests
 
 # Accuracy regression checks against datasets/regression/*.json (issue 4).
 dwplan_add_test(regression_tests
-  SOURCES regression_test.cpp
-  LIBS dwplan_planning dwplan_tree dwplan_chain dwplan_world dwplan_io)
+  SOURCES regression_test.cpp quadrotor_regression_test.cpp
+  LIBS dwplan_quadrotor dwplan_planning dwplan_tree dwplan_chain dwplan_world dwplan_io)
 if(DWPLAN_SANITIZE)
   target_compile_definitions(regression_tests PRIVATE DWPLAN_SANITIZED_BUILD)
 endif()

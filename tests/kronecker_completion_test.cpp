@@ -172,6 +172,67 @@ TEST(KroneckerCompletion, ResolveBelowIsTheRegionOfSmallEntries) {
   EXPECT_LT(v_error(k.desirability.v), 0.5 * v_error(base.desirability.v));
 }
 
+// The region F = {z < 0.1 max z} of the exact solution, the raw vector exact on K = X \ F and
+// wrong on F (a constant 0.05: what a coarse projection leaves there does not matter).
+struct CoreBoundary {
+  std::vector<char> region;
+  Eigen::VectorXd raw;
+  Eigen::Index solved = 0;
+};
+CoreBoundary exact_core_boundary(const SmallProblem& p) {
+  CoreBoundary c;
+  c.region.assign(static_cast<std::size_t>(p.z.size()), 0);
+  c.raw = p.z;
+  for (Eigen::Index n = 0; n < p.z.size(); ++n)
+    if (p.z[n] < 0.1) {
+      c.region[static_cast<std::size_t>(n)] = 1;
+      c.raw[n] = 0.05;
+      ++c.solved;
+    }
+  return c;
+}
+
+// The completion is the full-resolution Bellman equation on F with the rest as boundary values:
+// with the exact λ and exact boundary values it reproduces the full-resolution z and v on F,
+// whatever ẑ was there (issue 15: the quadrotor's completion is only as good as its λ and K).
+TEST(KroneckerCompletion, ExactLambdaAndBoundaryReproduceTheFullResolutionSolution) {
+  const SmallProblem& p = small_problem();
+  const CoreBoundary c = exact_core_boundary(p);
+  ASSERT_GT(c.solved, p.z.size() / 2);  // most of the states are re-solved
+  const KroneckerCompletion k =
+      complete_desirability_kronecker(p.factors, p.weights, p.lambda, c.raw, c.region, tight(2));
+  EXPECT_EQ(k.status, EigenStatus::converged) << k.message;
+  EXPECT_EQ(k.solved, c.solved);
+  EXPECT_LE((k.desirability.z - p.z).cwiseAbs().maxCoeff(), 1e-9);
+  double worst_v = 0;
+  for (Eigen::Index n = 0; n < p.z.size(); ++n)
+    if (p.z[n] >= kRelevant)
+      worst_v = std::max(worst_v, std::abs(k.desirability.v[n] + std::log(p.z[n])));
+  EXPECT_LE(worst_v, 1e-6);
+}
+
+// Why the completion's λ matters: with λ̂ = λ (1 + δ) > λ, z_F = Σ_k λ̂^{−k−1} (Q_F P_FF)^k b is
+// the exact series with every term scaled by (λ / λ̂)^{k+1} ≤ λ / λ̂, so v̂ − v ≥ log(λ̂ / λ) at
+// every re-solved state (one step at least), and far more where the way to K is long.
+TEST(KroneckerCompletion, ALambdaErrorAddsItsLogarithmPerStep) {
+  const SmallProblem& p = small_problem();
+  const CoreBoundary c = exact_core_boundary(p);
+  const double delta = 0.02;
+  const KroneckerCompletion k = complete_desirability_kronecker(
+      p.factors, p.weights, p.lambda * (1 + delta), c.raw, c.region, tight(2));
+  ASSERT_EQ(k.status, EigenStatus::converged) << k.message;
+  const double one_step = std::log1p(delta);
+  double least = INFINITY, most = 0;
+  for (Eigen::Index n = 0; n < p.z.size(); ++n) {
+    if (!c.region[static_cast<std::size_t>(n)] || p.z[n] < kRelevant) continue;
+    const double excess = k.desirability.v[n] + std::log(p.z[n]);
+    least = std::min(least, excess);
+    most = std::max(most, excess);
+  }
+  EXPECT_GE(least, one_step * (1 - 1e-6));
+  EXPECT_GT(most, 3 * one_step);  // states several steps from K pay it several times
+}
+
 TEST(KroneckerCompletion, ThreeFactorChainMatchesTheExplicitProduct) {
   // Random stochastic factors 5 × 4 × 3 (60 states), a random cost, z from the exact solution.
   std::mt19937 rng(7);

@@ -49,6 +49,29 @@
 // 4,489) is 3 % below. No level reports numerical_issue. With the floor-only completion
 // (--refine-below 0, 27–40 % of the states re-solved) level 4 reaches 3 / 12 of 50 (tasks 1 / 2),
 // level 3 37 / 26; the coarse span does not carry v far from the goal.
+// Where level 4 goes wrong (issue 15; scratch probes against the level-0 z, max z = 1): the SPAN,
+// not λ̂ or the pencil. The best approximation of z in span Φ_4 (orthogonal projection, per-axis
+// SVD) errs by 0.92 / 0.94 of max z (tasks 1 / 2) with the default 14 functions per axis, 0.80 /
+// 0.74 with 36 (ε 1e-5), 0.69 / 0.64 with 53 (ε 1e-6), and 0.53 at level 3 (67 per axis); the
+// Galerkin ẑ_4 is as far off (0.94 at the goal's peak, mean relative error 80 % where z > 0.1).
+// Cause: z, as a 200 × 200 matrix over the two axes, is nearly Kronecker rank 1 (singular values
+// 13.8, 1.0, 0.86, …), and span Φ̄_4 misses its axis factor u_0 by 0.73 (unit vector; level 3:
+// 0.40; the orthonormal tree's 37 functions at level 4: 0.51). u_0 varies ~10× across the
+// velocities near the goal and has a cliff there (at x = 1.58 m from 0.32 to 2e-9 between
+// neighbouring velocities, where the one-step mean leaves the arena), structure that functions
+// diffused over 2^4 steps (velocity std 0.456 m/s per step, 2 grid spacings) lack; lowering
+// the leaving and obstacle costs from 30 to 3 leaves the error at 0.95. So no λ fixes it: the
+// completion with the EXACT λ and the floor-only region (28 / 27 % re-solved) reaches 5 / 13 of
+// 50 (λ̂_4: 3 / 12); with a region of the level-0 runs' positions (40 / 19 % of the states, plus
+// the floored ones) 12 / 9. The exact λ only helps the large regions: --refine-below 0.03
+// (93 / 87 %) 47 / 44 (λ̂_4: 12 / 48), 0.1 (99 / 97 %) 50 / 50 (λ̂_4: 49 / 47). The goal's
+// Dirichlet balls (planning/goal_eigenvalue.hpp) do not give that λ here: seeded at the least v̂_4
+// they fail on the first ball (256 states) on both tasks, seeded at the exact least v they get one
+// ball, 33 % below λ, and fail at 512: z is broad near the goal (2,210 states ≥ 0.1 max z), and
+// about half of a breadth-first ball's states cannot return to the seeds inside it (reducible
+// Q_F P_FF: the Collatz–Wielandt bracket does not close). Even the orthonormal level 4 (37²
+// bases) with the floor-only completion reaches only 44 / 20 while re-solving 42 / 41 %: ≥ 45 /
+// 50 at ≤ 25 % re-solved is out of reach of these level-4 spans.
 // Determinism: the contraction and the Kronecker mat-vecs are thread-count independent
 // (kronecker_planner.hpp, kronecker.hpp); the whitening is serial. 1 and 2 threads give the same
 // bits.
