@@ -8,6 +8,7 @@
 #include <Eigen/Dense>
 #include <Eigen/SparseCore>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -19,6 +20,7 @@
 
 #include "corridor_chain.hpp"
 #include "dwplan/error.hpp"
+#include "dwplan/planning/bellman_certificate.hpp"
 #include "dwplan/planning/galerkin_planner.hpp"
 #include "dwplan/planning/planning_metrics.hpp"
 #include "dwplan/tree/localized_tree.hpp"
@@ -273,6 +275,33 @@ TEST(GalerkinPlanner, BalancedPlanResolvesTheCorridorsRange) {
       plan_galerkin(tree, GalerkinOperators::build(tree, c.P, 0, 2), c.P, c.task, two);
   EXPECT_TRUE(b2.v == b0.v);
   EXPECT_EQ(b2.lambda, b0.lambda);
+}
+
+// The balanced completion (issue 14): at a coarse level the guess v0 of a nonpositive row (the
+// largest d of its functions) is far below v at the corridor's far end, so the completed
+// s = e^{v0 − v} is tiny; it must still be taken (v = v0 − log s), not floored at z_floor · max s,
+// which would fix v = v0 + 27.6 there. Every completed row then satisfies its Bellman equation
+// with the plan's λ̂: r_n = v_n − h q_n + log Σ_m P_nm e^{−v_m} − log λ̂ = 0.
+TEST(GalerkinPlanner, BalancedCompletionKeepsRatiosFarBelowTheFloor) {
+  const Corridor c = make_corridor(300);
+  LocalizedTreeOptions to;
+  to.threads = 1;
+  to.leaf_size = 32;
+  const LocalizedTree tree = LocalizedTree::build(c.P, to);
+  GalerkinPlannerOptions balanced;
+  balanced.threads = 1;
+  balanced.balanced = true;
+  const int level = std::min(tree.levels(), 2);
+  const GalerkinOperators ops = GalerkinOperators::build(tree, c.P, level, 1);
+  const PlanResult b = plan_galerkin(tree, ops, c.P, c.task, balanced);
+  ASSERT_TRUE(b.v.allFinite());
+  ASSERT_GT(b.completed, 0) << "the test needs completed rows at level " << level;
+  EXPECT_EQ(b.floored, 0) << "completed rows floored at level " << level;
+  const BellmanCertificate cert = bellman_certificate(c.P, c.task, b.v, 1);
+  std::int64_t solved = 0;
+  for (Eigen::Index n = 0; n < b.v.size(); ++n)
+    solved += std::abs(cert.residual[n] + cert.c - std::log(b.lambda)) <= 1e-8;
+  EXPECT_GE(solved, b.completed);
 }
 
 // Issue 15's accuracy target on the paper's depth-2 task: at every level with ≥ 30 bases, the

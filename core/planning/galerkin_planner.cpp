@@ -384,9 +384,17 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     }
     auto tp = std::chrono::steady_clock::now();
     const TransitionMatrix B = balanced_matrix(P, task, v0, options.threads);
+    // The floor guards z's range in the plain path; here the completed s = e^{v0 − v} is a ratio
+    // to the guess, and v = v0 − log s is representable for every positive s. Flooring s at
+    // z_floor · max s (1e-12) would fix v = v0 + 27.6 wherever the guess v0 (the largest d of the
+    // row's functions) is low by more than that — measured: 5,555 rows of the depth-4 task
+    // room332 — so only rows the completion leaves nonpositive are floored (at the least normal).
     FlooredDesirability fd =
         apply_nonpositive_policy(options.nonpositive_policy, B, Eigen::VectorXd::Ones(N),
-                                 result.lambda > 0 ? result.lambda : 1.0, z_tilde, options.z_floor);
+                                 result.lambda > 0 ? result.lambda : 1.0, z_tilde,
+                                 options.nonpositive_policy == NonpositivePolicy::bellman_completion
+                                     ? std::numeric_limits<double>::min()
+                                     : options.z_floor);
     result.v = v0 - fd.z.array().log().matrix();
     result.v.array() -= result.v.minCoeff();
     result.z = (-result.v.array()).exp().matrix();

@@ -179,8 +179,14 @@ GoalEigenvalue goal_region_eigenvalue(const TransitionMatrix& P, const Eigen::Ve
     out.lambda = lambda;
     out.states = m;
     if (previous > 0) {
+      const double previous_change = out.change;
       out.change = (lambda - previous) / lambda;
-      if (std::abs(out.change) <= options.tolerance) {
+      // The tail of the rising bounds, as estimated in the header (10 × the geometric tail).
+      const double r = out.balls > 2 && previous_change != 0
+                           ? std::abs(out.change / previous_change)
+                           : std::numeric_limits<double>::infinity();
+      out.error_estimate = r < 1 ? 10 * std::abs(out.change) * r / (1 - r) : std::abs(out.change);
+      if (out.error_estimate <= options.tolerance) {
         out.converged = true;
         out.message = "converged";
         break;

@@ -138,7 +138,9 @@ struct GalerkinPlannerOptions {
   double tolerance = 1e-10;
   int max_iterations = 300;      ///< inverse-iteration steps per iterative level (≥ 1)
   int max_refactorizations = 6;  ///< LU refactorizations with a closer shift per level (≥ 0)
-  double z_floor = 1e-12;        ///< floor of ẑ relative to max ẑ, in (0, 1)
+  /// Floor of ẑ relative to max ẑ, in (0, 1). Balanced with the Bellman completion, the completed
+  /// entries are ratios to the coarse guess and only nonpositive ones are floored.
+  double z_floor = 1e-12;
   /// What happens to entries of ẑ_l below z_floor (dwplan/planning/desirability_policy.hpp).
   NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;
   int threads = 0;  ///< threads for the products (≥ 0; 0 = all cores); results do not depend on it

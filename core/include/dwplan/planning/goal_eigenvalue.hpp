@@ -16,10 +16,16 @@
 // depth-3 fractal task (12,500 states): |F| = 500, 750, 1,250, 2,500 give relative errors 3.0e-6,
 // 6.3e-8, 3.1e-9, 3.0e-12.
 //
-// goal_region_eigenvalue() doubles |F| from initial_states until two successive bounds differ by
-// at most tolerance · λ_F (or |F| reaches max_share · |X|); each λ_F by inverse iteration with a
-// sparse LU (UMFPACK) of σ I − Q_F P_FF, σ moved to the Collatz–Wielandt upper bound
-// max (Q_F P_FF x)_n / x_n while the bracket narrows (to 1e-12 relative).
+// goal_region_eigenvalue() doubles |F| from initial_states until the estimated gap λ − λ_F is at
+// most tolerance · λ_F (or |F| reaches max_share · |X|). The estimate: with the relative changes
+// c_k between successive balls and r = |c_k / c_{k−1}| < 1, a geometric tail gives |c_k| r/(1 − r);
+// the ratios are not constant (measured: the next one up to 2× larger), so the estimate is
+// 10 |c_k| r / (1 − r), and |c_k| before there is a ratio. Measured on the depth-4 fractal goal
+// task: changes 8.4e-5, 2.1e-6, 1.2e-8 at |F| = 512, 1,024, 2,048, estimate 7.1e-10 at 2,048,
+// true gap 1.5e-10 — it stops at 2,048 states where the rule "change ≤ tolerance" needed 4,096
+// (three depth-4 tasks: 0.08–0.21 s instead of 0.17–0.47 s under the same load).
+// Each λ_F by inverse iteration with a sparse LU (UMFPACK) of σ I − Q_F P_FF, σ moved to the
+// Collatz–Wielandt upper bound max (Q_F P_FF x)_n / x_n while the bracket narrows (to 1e-12).
 #include <Eigen/Core>
 
 #include <cstdint>
@@ -33,17 +39,18 @@ namespace dwplan {
 struct GoalEigenvalueOptions {
   std::int64_t initial_states = 256;  ///< |F| of the first ball (≥ 1)
   double max_share = 0.25;            ///< |F| ≤ max_share · |X|, in (0, 1]
-  double tolerance = 1e-9;            ///< relative change between doublings that stops them (> 0)
+  double tolerance = 1e-9;            ///< estimated relative gap that stops the doublings (> 0)
   /// Throws InputError naming the field, its value and the bound.
   void validate() const;
 };
 
 struct GoalEigenvalue {
-  double lambda = 0;        ///< the last ball's λ_F (a lower bound of λ)
-  double change = 0;        ///< λ_F − the previous ball's λ_F (the error estimate), relative
-  std::int64_t states = 0;  ///< |F| of the last ball
-  int balls = 0;            ///< balls solved
-  bool converged = false;   ///< change ≤ tolerance
+  double lambda = 0;          ///< the last ball's λ_F (a lower bound of λ)
+  double change = 0;          ///< λ_F − the previous ball's λ_F, relative
+  double error_estimate = 0;  ///< the estimated relative gap (λ − λ_F) / λ_F that stopped it
+  std::int64_t states = 0;    ///< |F| of the last ball
+  int balls = 0;              ///< balls solved
+  bool converged = false;     ///< error_estimate ≤ tolerance
   double seconds = 0;
   std::string message;  ///< why it stopped
 };
