@@ -29,6 +29,7 @@
 #include "dwplan/quadrotor/quadrotor_tasks.hpp"
 #include "dwplan/quadrotor/reduced_quadrotor.hpp"
 #include "dwplan/tree/localized_tree.hpp"
+#include "regression_reference.hpp"
 
 namespace dwplan {
 namespace {
@@ -50,14 +51,8 @@ constexpr int kLastRefinedLevel = 4;
 constexpr int kFingerprintSamples = 16;
 const char* const kName = "quadrotor_localized";
 
-std::string reference_path() {
-  return std::string(DWPLAN_SOURCE_DIR) + "/datasets/regression/" + kName + ".json";
-}
-
-bool regenerating() {
-  const char* v = std::getenv("DWPLAN_REGENERATE_REFERENCES");
-  return v != nullptr && std::string(v) == "1";
-}
+using regression::regenerating;
+std::string reference_path() { return regression::reference_path(kName); }
 
 json compute() {
   ReducedAxisOptions ao;  // `dwplan quadrotor`'s axes
@@ -140,35 +135,10 @@ json compute() {
   return out;
 }
 
-// Every moved figure in one report (the format of regression_test.cpp).
-class Report {
- public:
-  void exact(const std::string& what, const json& ref, const json& now) {
-    if (ref != now) add(what, ref.dump(), now.dump(), "exact");
-  }
-  void close(const std::string& what, double ref, double now, double abs_tol, double rel_tol) {
-    const double tol = abs_tol + rel_tol * std::abs(ref);
-    if (!(std::abs(ref - now) <= tol)) add(what, num(ref), num(now), "±" + num(tol));
-  }
-  const std::string& text() const { return text_; }
-
- private:
-  static std::string num(double v) {
-    std::ostringstream s;
-    s << std::setprecision(12) << v;
-    return s.str();
-  }
-  void add(const std::string& what, const std::string& ref, const std::string& now,
-           const std::string& tol) {
-    text_ += "  " + what + ": reference " + ref + ", now " + now + " (tolerance " + tol + ")\n";
-  }
-  std::string text_;
-};
-
 TEST(AccuracyRegression, QuadrotorLocalized) {
   const json now = compute();
   if (regenerating()) {
-    OutputDirectory(std::string(DWPLAN_SOURCE_DIR) + "/datasets/regression")
+    OutputDirectory(regression::reference_dir())
         .write_text(std::string(kName) + ".json", now.dump(2) + "\n");
     std::cout << "regenerated " << reference_path() << "\n";
     return;
@@ -177,7 +147,7 @@ TEST(AccuracyRegression, QuadrotorLocalized) {
   ASSERT_TRUE(in) << "missing reference " << reference_path()
                   << " (create it with scripts/regenerate_references.sh)";
   const json ref = json::parse(in);
-  Report r;
+  regression::Comparison r;
   r.exact("axis states", ref.at("axis_states"), now.at("axis_states"));
   r.exact("nnz", ref.at("nnz"), now.at("nnz"));
   r.exact("tree dims", ref.at("tree_dims"), now.at("tree_dims"));
@@ -216,9 +186,9 @@ TEST(AccuracyRegression, QuadrotorLocalized) {
       }
     }
   }
-  EXPECT_TRUE(r.text().empty())
+  EXPECT_TRUE(r.report().empty())
       << kName << " moved away from " << reference_path() << ":\n"
-      << r.text()
+      << r.report()
       << "If the change is intended, regenerate with scripts/regenerate_references.sh and "
          "commit the new references.";
 }

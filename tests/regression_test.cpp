@@ -30,6 +30,7 @@
 #include "dwplan/tree/localized_tree.hpp"
 #include "dwplan/world/fractal_world.hpp"
 #include "dwplan/world/world.hpp"
+#include "regression_reference.hpp"
 
 namespace dwplan {
 namespace {
@@ -43,15 +44,10 @@ constexpr double kRmsAbsTol = 1e-6;      // per-level RMS / max v error: abs + r
 constexpr double kRmsRelTol = 1e-3;
 constexpr int kFingerprintSamples = 16;
 
-bool regenerating() {
-  const char* v = std::getenv("DWPLAN_REGENERATE_REFERENCES");
-  return v != nullptr && std::string(v) == "1";
-}
-
-std::string reference_dir() { return std::string(DWPLAN_SOURCE_DIR) + "/datasets/regression"; }
-std::string reference_path(const std::string& name) {
-  return reference_dir() + "/" + name + ".json";
-}
+using regression::Comparison;
+using regression::reference_dir;
+using regression::reference_path;
+using regression::regenerating;
 
 // One regression case: the chain's states, world and task, and the tree it plans on.
 struct Case {
@@ -193,31 +189,6 @@ json compute(const Case& c) {
   out["levels"] = levels;
   return out;
 }
-
-// Collects every difference as one readable report.
-class Comparison {
- public:
-  void exact(const std::string& what, long long ref, long long now) {
-    if (ref != now) add(what, std::to_string(ref), std::to_string(now), "exact");
-  }
-  void close(const std::string& what, double ref, double now, double abs_tol, double rel_tol) {
-    const double tol = abs_tol + rel_tol * std::abs(ref);
-    if (!(std::abs(ref - now) <= tol)) add(what, num(ref), num(now), "±" + num(tol));
-  }
-  const std::string& report() const { return report_; }
-
- private:
-  static std::string num(double v) {
-    std::ostringstream s;
-    s << std::setprecision(12) << v;
-    return s.str();
-  }
-  void add(const std::string& what, const std::string& ref, const std::string& now,
-           const std::string& tol) {
-    report_ += "  " + what + ": reference " + ref + ", now " + now + " (tolerance " + tol + ")\n";
-  }
-  std::string report_;
-};
 
 void check_against_reference(const Case& c) {
   const json now = compute(c);
