@@ -3,13 +3,18 @@
 // fractal goal task at depths DWPLAN_BENCH_DEPTHS (default "3,4"), the localized tree with default
 // options and the operators at the room level (built once, not timed), then
 //   BM_GlobalPlan/<depth>:  plan_galerkin at the room level (everything that depends on q)
-//   BM_LocalPlan/<depth>:   LocalizedLocalPlanner setup (P*, M_l, the dictionary, λ when the plan
-//                           has no goal eigenvalue) + one re-plan from the start room centre,
-//                           default options (AugmentedSolve::known_lambda, k_LP = 4 · 2^l,
-//                           K = 1 % of |X|), with its counters (wavelets, dim, occupancy / score
-//                           / form / solve / unpack seconds)
+//   BM_LocalPlan/<depth>:   LocalizedLocalPlanner setup (P*, M_l and G_l, stage 1, the
+//                           dictionary's index, λ when the plan has no goal eigenvalue) + one
+//                           re-plan from the start room centre, default options
+//                           (AugmentedSolve::known_lambda, k_LP = 4 · 2^l, K = 1 % of |X|), with
+//                           its counters (setup_s, replan_s and the re-plan's occupancy / score /
+//                           form / solve / unpack seconds; the occupancy's support and dropped
+//                           mass; wavelets, dim, nonpositive and completed entries)
 //   BM_LocalPlanLongHorizon/<depth>: the paper's eigenpencil (AugmentedSolve::eigenpencil) with
 //                           k_LP = 16 · 2^l and K = 1 % of |X|
+//   BM_Occupancy/<depth>/<every_state | drop_x>: the default re-plan's occupancy alone, over every
+//                           state (occupancy_from_transposed) or on its support with relative drop
+//                           x (occupancy_on_support), and its ℓ₁ distance to the every-state one
 //   BM_GlobalPlanBalanced/<depth>: plan_galerkin balanced (what `dwplan fractal` runs at depth ≥ 3)
 //   BM_BellmanRegion/<depth>/<per-mille>: the balanced Bellman region on that plan's v̂
 //                           (bellman_region_refiner.hpp; the fractal's global + local on the
@@ -126,9 +131,13 @@ void BM_LocalPlan(benchmark::State& state, int depth, bool tuned) {
   state.counters["k_lp"] = r.k_lp;
   state.counters["converged"] = r.status == EigenStatus::converged ? 1 : 0;
   state.counters["nonpositive"] = static_cast<double>(r.nonpositive);
+  state.counters["completed"] = static_cast<double>(r.completed);
   state.counters["setup_s"] = setup;
+  state.counters["replan_s"] = r.seconds;
   state.counters["lambda"] = r.lambda;
   state.counters["occupancy_s"] = r.occupancy_seconds;
+  state.counters["support"] = static_cast<double>(r.occupancy_support);
+  state.counters["dropped"] = r.occupancy_dropped;
   state.counters["score_s"] = r.score_seconds;
   state.counters["form_s"] = r.form_seconds;
   state.counters["solve_s"] = r.solve_seconds;
@@ -138,6 +147,32 @@ void BM_LocalPlan(benchmark::State& state, int depth, bool tuned) {
                "depth %d: local %s (%s), dim %lld, %lld wavelets, %.3f s vs global %.3f s\n", depth,
                r.method.c_str(), to_string(r.status), static_cast<long long>(r.dim),
                static_cast<long long>(r.wavelets), total, f.global_seconds);
+}
+
+// The occupancy of the default re-plan (k_LP = 4 · 2^l from the start room centre) alone: over
+// every state (occupancy_from_transposed, drop < 0 here) or on its support with a relative drop.
+void BM_Occupancy(benchmark::State& state, int depth, double drop) {
+  Fixture& f = *fixtures().at(depth);
+  if (f.plan.v.size() == 0)
+    f.plan = plan_galerkin(f.tree, f.ops, f.fc->chain.P, f.task, global_options());
+  const TransitionMatrix& P = f.fc->chain.P;
+  const TransitionMatrix pt = optimal_transition_transposed(P, f.plan.v);
+  const Eigen::VectorXd p1 = optimal_first_step_from_values(f.p_passive, f.plan.v);
+  const int k_lp = 4 << f.level;
+  const Eigen::VectorXd exact = occupancy_from_transposed(pt, p1, k_lp, kThreads);
+  SparseOccupancy occ;
+  for (auto _ : state) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (drop < 0)
+      occ.d = occupancy_from_transposed(pt, p1, k_lp, kThreads);
+    else
+      occ = occupancy_on_support(pt, P, p1, k_lp, drop);
+    state.SetIterationTime(
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  state.counters["support"] = static_cast<double>(occ.max_support);
+  state.counters["dropped"] = occ.dropped_mass;
+  state.counters["l1_error"] = (occ.d - exact).lpNorm<1>();
 }
 
 void BM_GlobalPlanBalanced(benchmark::State& state, int depth) {
@@ -221,6 +256,20 @@ int main(int argc, char** argv) {
           tuned)
           ->UseManualTime()
           ->Iterations(1)
+          ->Unit(benchmark::kMillisecond);
+    for (double drop : {-1.0, 0.0, 1e-12, 1e-9})
+      benchmark::RegisterBenchmark(("BM_Occupancy/" + d + "/" +
+                                    (drop < 0 ? std::string("every_state")
+                                              : "drop_" +
+                                                    [&] {
+                                                      char b[16];
+                                                      std::snprintf(b, sizeof b, "%g", drop);
+                                                      return std::string(b);
+                                                    }()))
+                                       .c_str(),
+                                   BM_Occupancy, depth, drop)
+          ->UseManualTime()
+          ->Iterations(3)
           ->Unit(benchmark::kMillisecond);
     benchmark::RegisterBenchmark(("BM_GlobalPlanBalanced/" + d).c_str(), BM_GlobalPlanBalanced,
                                  depth)

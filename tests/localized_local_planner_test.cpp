@@ -132,6 +132,40 @@ TEST(LocalizedLocalPlanner, OptimalTransitionIsStochasticAndOccupancyADistributi
   EXPECT_LE((d - sum / 7).cwiseAbs().maxCoeff(), 1e-14);
 }
 
+// occupancy_on_support against the every-state occupancy: with no drop the same d to round-off
+// (only the order of a row's additions differs); with a drop that bites, d stays ≥ 0 and within
+// the reported dropped mass in ℓ₁, and the support is smaller than |X|.
+TEST(LocalizedLocalPlanner, OccupancyOnSupportMatchesEveryStateOccupancy) {
+  const LocalSetup& s = small();
+  const TransitionMatrix& P = s.f->chain.P;
+  const TransitionMatrix pt = optimal_transition_transposed(P, s.plan.v);
+  const Eigen::VectorXd p1 = optimal_first_step_from_values(start_row(*s.f), s.plan.v);
+  for (int k_lp : {1, 2, 4, 37, 400}) {
+    const Eigen::VectorXd exact = occupancy_from_transposed(pt, p1, k_lp, 1);
+    const SparseOccupancy all = occupancy_on_support(pt, P, p1, k_lp, 0);
+    EXPECT_EQ(all.dropped_mass, 0) << k_lp;
+    EXPECT_LE((all.d - exact).cwiseAbs().maxCoeff(), 1e-15) << k_lp;
+    // One step's support lies in the union of all steps' (d's) and holds at least p₁'s.
+    EXPECT_LE(all.max_support, (exact.array() > 0).count()) << k_lp;
+    EXPECT_GE(all.max_support, (p1.array() > 0).count()) << k_lp;
+    const SparseOccupancy cut = occupancy_on_support(pt, P, p1, k_lp, 1e-6);
+    EXPECT_GE(cut.d.minCoeff(), 0) << k_lp;
+    EXPECT_LE((cut.d - exact).lpNorm<1>(), cut.dropped_mass + 1e-15) << k_lp;
+    EXPECT_NEAR(cut.d.sum(), 1, cut.dropped_mass + 1e-13) << k_lp;
+    // 4 steps from the start room do not reach every state; from 37 on, the cut bites (at 37
+    // also on the support: by 400 steps every state holds more than 1e-6 of the mass).
+    if (k_lp == 4) {
+      EXPECT_LT(all.max_support, s.tree.states());
+    }
+    if (k_lp >= 37) {
+      EXPECT_GT(cut.dropped_mass, 0) << k_lp;
+    }
+    if (k_lp == 37) {
+      EXPECT_LT(cut.max_support, all.max_support);
+    }
+  }
+}
+
 TEST(LocalizedLocalPlanner, AugmentedPencilMatchesDenseGeneralizedEigensolve) {
   const LocalSetup& s = small();
   for (bool balanced : {false, true}) {
@@ -148,7 +182,7 @@ TEST(LocalizedLocalPlanner, AugmentedPencilMatchesDenseGeneralizedEigensolve) {
     // The explicit pencil on B = [Φ_l, Ψ_sel], dense.
     Eigen::MatrixXd B(s.tree.states(), s.tree.dim(s.level) + 20);
     B.leftCols(s.tree.dim(s.level)) = Eigen::MatrixXd(s.tree.scaling_functions(s.level));
-    const Eigen::MatrixXd psi(planner.dictionary().psi);
+    const Eigen::MatrixXd psi(localized_wavelet_dictionary(s.tree, s.level).psi);
     for (int k = 0; k < 20; ++k) B.col(s.tree.dim(s.level) + k) = psi.col(sel[k]);
     const Eigen::MatrixXd M =
         B.transpose() * s.f->weights.asDiagonal() * Eigen::MatrixXd(s.f->chain.P) * B;
@@ -243,7 +277,7 @@ TEST(LocalizedLocalPlanner, KnownLambdaSolvesTheGoalBoundaryAndWaveletEquations)
   ASSERT_EQ(r.status, EigenStatus::converged) << r.message;
   ASSERT_EQ(r.nonpositive, 0);
   EXPECT_EQ(r.lambda, lambda);
-  const Eigen::MatrixXd psi(planner.dictionary().psi);
+  const Eigen::MatrixXd psi(localized_wavelet_dictionary(s.tree, s.level).psi);
   Eigen::MatrixXd basis(s.tree.states(), phi.cols() + 20);
   basis.leftCols(phi.cols()) = phi;
   for (int k = 0; k < 20; ++k) basis.col(phi.cols() + k) = psi.col(sel[k]);
@@ -263,7 +297,7 @@ TEST(LocalizedLocalPlanner, AllWaveletsGiveTheFullResolutionSolution) {
   LocalizedLocalOptions o = serial();
   o.solve = AugmentedSolve::eigenpencil;
   const LocalizedLocalPlanner planner(s.tree, s.ops, s.f->chain.P, s.f->task, s.plan, o);
-  std::vector<std::int64_t> all(static_cast<std::size_t>(planner.dictionary().psi.cols()));
+  std::vector<std::int64_t> all(static_cast<std::size_t>(planner.dictionary().size()));
   std::iota(all.begin(), all.end(), 0);
   const LocalizedLocalResult r = planner.solve(all);
   ASSERT_EQ(r.status, EigenStatus::converged) << r.message;
@@ -329,6 +363,15 @@ TEST(LocalizedLocalPlanner, BadInputThrows) {
         occupancy_from_transposed(planner.optimal_transposed(), Eigen::VectorXd::Ones(3), 4, 1);
       },
       "p1");
+  expect_input_error(
+      [&] {
+        occupancy_on_support(planner.optimal_transposed(), P, Eigen::VectorXd::Ones(3), 4, 0);
+      },
+      "p1");
+  expect_input_error([&] { occupancy_on_support(planner.optimal_transposed(), P, s.plan.z, 4, 1); },
+                     "drop_tolerance");
+  expect_input_error(with([](LocalizedLocalOptions& o) { o.occupancy_drop = 1e-3; }),
+                     "occupancy_drop");
 }
 
 #ifndef DWPLAN_SANITIZED_BUILD
@@ -391,6 +434,8 @@ TEST(LocalizedLocalPlanner, DepthTwoFractalTarget) {
         static_cast<long long>(r.completed));
     return std::make_pair(r, row(name, r.v, r.wavelets, planner.setup_seconds() + r.seconds));
   };
+  std::printf("  plan: lambda %.9f (%s)\n", s.plan.lambda,
+              s.plan.message.empty() ? "the goal eigenvalue" : s.plan.message.c_str());
   std::printf("| method | added (share of |X|) | occupancy-weighted | on the way | time |\n");
   LocalizedLocalOptions old_defaults = o;
   old_defaults.solve = AugmentedSolve::eigenpencil;

@@ -36,19 +36,29 @@ double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// Columns `cols` of A (column-major), in that order.
-SparseMatrixD select_columns(const SparseMatrixD& A, const std::vector<std::int64_t>& cols) {
-  SparseMatrixD out(A.rows(), static_cast<Eigen::Index>(cols.size()));
-  std::int64_t nnz = 0;
-  for (std::int64_t c : cols) nnz += A.col(c).nonZeros();
-  out.reserve(nnz);
-  for (Eigen::Index k = 0; k < out.cols(); ++k) {
-    out.startVec(k);
-    for (SparseMatrixD::InnerIterator it(A, cols[static_cast<std::size_t>(k)]); it; ++it)
-      out.insertBack(it.row(), k) = it.value();
+// Φᵀ Φ (n × n, dense) from Φ stored by rows: each row adds its outer product (lower triangle,
+// then mirrored). Serial, in row order. Depth 3 (125 columns, 444k entries): 7 ms, where the
+// sparse product Φ_lᵀ Φ_l took 32 ms.
+Eigen::MatrixXd gram_from_rows(const Eigen::SparseMatrix<double, Eigen::RowMajor>& phi,
+                               Eigen::Index n) {
+  Eigen::MatrixXd G = Eigen::MatrixXd::Zero(n, n);
+  std::vector<Eigen::Index> idx;
+  std::vector<double> val;
+  for (Eigen::Index r = 0; r < phi.outerSize(); ++r) {
+    idx.clear();
+    val.clear();
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(phi, r); it; ++it) {
+      idx.push_back(it.col());
+      val.push_back(it.value());
+    }
+    // The row's columns ascend: column idx[a] of the lower triangle, rows idx[b ≥ a] in order.
+    for (std::size_t a = 0; a < idx.size(); ++a) {
+      double* col = G.col(idx[a]).data();
+      for (std::size_t b = a; b < idx.size(); ++b) col[idx[b]] += val[a] * val[b];
+    }
   }
-  out.finalize();
-  return out;
+  G.triangularView<Eigen::StrictlyUpper>() = G.transpose();
+  return G;
 }
 
 // [[A11, A12], [A21, A22]] from sparse blocks (A12 or A21 may be empty when n2 = 0).
@@ -194,6 +204,11 @@ LocalizedLocalPlanner::LocalizedLocalPlanner(const LocalizedTree& tree,
   DWPLAN_REQUIRE(options_.lambda == 0 || (options_.lambda > 0 && options_.lambda <= 1),
                  "lambda = " << options_.lambda << " must be 0 (the plan's) or in (0, 1]");
   options_.goal_eigenvalue_options.validate();
+  // The Φ_l block: the global plan's M_l (region rows only) and Φ_lᵀΦ_l of the same unpacked Φ_l,
+  // so B's pencil is exactly the Galerkin pencil of B (tree.gram(l) differs by the basis_drop).
+  M_l_ = ops.galerkin_matrix(weights_, options_.threads);
+  const Eigen::MatrixXd G_l = gram_from_rows(ops.scaling_rows(), tree.dim(level_));
+  G_l_ = G_l.sparseView();
   if (options_.solve == AugmentedSolve::known_lambda) {
     if (options_.lambda > 0) {
       lambda_known_ = options_.lambda;
@@ -220,24 +235,19 @@ LocalizedLocalPlanner::LocalizedLocalPlanner(const LocalizedTree& tree,
       if (v_global_[anchors[static_cast<std::size_t>(j)]] <
           v_global_[anchors[static_cast<std::size_t>(goal_function_)]])
         goal_function_ = j;
-    solve_known_lambda_coarse();
+    solve_known_lambda_coarse(G_l);
   } else {
     lambda_known_ = plan.lambda;
+    phi_t_ = tree.scaling_functions(level_).transpose();
+    k_t_ = ops.propagated().transpose();
   }
   P_star_t_ = optimal_transition_transposed(P, v_global_);
-  dictionary_ = localized_wavelet_dictionary(tree, level_);
-  // The Φ_l block: the global plan's M_l (region rows only) and Φ_lᵀΦ_l of the same unpacked Φ_l,
-  // so B's pencil is exactly the Galerkin pencil of B (tree.gram(l) differs by the basis_drop).
-  M_l_ = ops.galerkin_matrix(weights_, options_.threads);
-  const SparseMatrixD& phi = tree.scaling_functions(level_);
-  phi_t_ = phi.transpose();
-  G_l_ = phi_t_ * phi;
-  k_t_ = ops.propagated().transpose();
+  dictionary_ = localized_wavelet_dictionary(tree, level_, /*functions=*/false);
   setup_seconds_ = since(t0);
 }
 
 void LocalizedLocalPlanner::check_selection(const std::vector<std::int64_t>& selected) const {
-  const std::int64_t candidates = dictionary_.psi.cols();
+  const std::int64_t candidates = dictionary_.size();
   std::vector<char> seen(static_cast<std::size_t>(candidates), 0);
   for (std::int64_t c : selected) {
     DWPLAN_REQUIRE(c >= 0 && c < candidates,
@@ -247,9 +257,30 @@ void LocalizedLocalPlanner::check_selection(const std::vector<std::int64_t>& sel
   }
 }
 
+// Ψ_LP: the selected dictionary columns, read from the tree's Φ_j (the dictionary holds no copy).
+SparseMatrixD LocalizedLocalPlanner::wavelet_columns(
+    const std::vector<std::int64_t>& selected) const {
+  SparseMatrixD out(tree_.states(), static_cast<Eigen::Index>(selected.size()));
+  std::int64_t nnz = 0;
+  for (std::int64_t c : selected) {
+    const WaveletId& id = dictionary_.ids[static_cast<std::size_t>(c)];
+    nnz += tree_.scaling_functions(id.level).col(id.column).nonZeros();
+  }
+  out.reserve(nnz);
+  for (Eigen::Index k = 0; k < out.cols(); ++k) {
+    const WaveletId& id =
+        dictionary_.ids[static_cast<std::size_t>(selected[static_cast<std::size_t>(k)])];
+    out.startVec(k);
+    for (SparseMatrixD::InnerIterator it(tree_.scaling_functions(id.level), id.column); it; ++it)
+      out.insertBack(it.row(), k) = it.value();
+  }
+  out.finalize();
+  return out;
+}
+
 AugmentedPencil LocalizedLocalPlanner::pencil(const std::vector<std::int64_t>& selected) const {
   check_selection(selected);
-  const SparseMatrixD psi = select_columns(dictionary_.psi, selected);
+  const SparseMatrixD psi = wavelet_columns(selected);
   const SparseMatrixD p_psi = P_ * psi;
   const SparseMatrixD q_p_psi = weights_.asDiagonal() * p_psi;
   const SparseMatrixD q_psi = weights_.asDiagonal() * psi;
@@ -257,10 +288,18 @@ AugmentedPencil LocalizedLocalPlanner::pencil(const std::vector<std::int64_t>& s
   AugmentedPencil out;
   // M = [[M_l, Φ_lᵀ Q P Ψ], [Ψᵀ Q K_l, Ψᵀ Q P Ψ]], G = [[Φ_lᵀΦ_l, Φ_lᵀΨ], [ΨᵀΦ_l, ΨᵀΨ]]: every
   // product touches only the selected wavelets' supports (K_lᵀ and Φ_lᵀ are stored by rows).
-  const SparseMatrixD m12 = phi_t_ * q_p_psi;
-  const SparseMatrixD m21 = SparseMatrixD((k_t_ * q_psi).transpose());
+  // Φ_lᵀ and K_lᵀ are kept by the eigenpencil planner only; known_lambda forms them here.
+  SparseMatrixD phi_t_formed, k_t_formed;
+  if (phi_t_.rows() == 0) {
+    phi_t_formed = tree_.scaling_functions(level_).transpose();
+    k_t_formed = ops_.propagated().transpose();
+  }
+  const SparseMatrixD& phi_t = phi_t_.rows() == 0 ? phi_t_formed : phi_t_;
+  const SparseMatrixD& k_t = k_t_.rows() == 0 ? k_t_formed : k_t_;
+  const SparseMatrixD m12 = phi_t * q_p_psi;
+  const SparseMatrixD m21 = SparseMatrixD((k_t * q_psi).transpose());
   const SparseMatrixD m22 = psi_t * q_p_psi;
-  const SparseMatrixD g12 = phi_t_ * psi;
+  const SparseMatrixD g12 = phi_t * psi;
   const SparseMatrixD g21 = g12.transpose();
   const SparseMatrixD g22 = psi_t * psi;
   out.M = blocks(M_l_, m12, m21, m22);
@@ -310,28 +349,50 @@ Eigen::MatrixXd orthonormal_basis(const Eigen::MatrixXd& X, double tol) {
   return qr.householderQ() * Eigen::MatrixXd::Identity(X.rows(), qr.rank());
 }
 
+// A basis of span Ψ (psi: sparse, |X| × K; dense: its K columns on their rows R, |R| × K) that
+// is well conditioned: U = Ψ_R L⁻ᵀ with Ψᵀ Ψ = L Lᵀ (the sparse Gram matrix, Cholesky), cond U ≈
+// 1 up to ε cond(Ψ)² (depth 3, 125 wavelets: cond Ψ ~ 1e4, U ≈ orthonormal to 1e-8); the cost is
+// one triangular solve with |R| right-hand sides instead of a pivoted Householder QR and
+// forming its Q (depth 3, |R| = 2,883: 6 ms against 17 ms). When the Cholesky fails or its
+// pivots span more than 1e-6 (Ψ numerically rank deficient), orthonormal_basis (pivoted QR,
+// rank cut at tol).
+Eigen::MatrixXd well_conditioned_basis(const SparseMatrixD& psi, Eigen::MatrixXd dense,
+                                       double tol) {
+  const Eigen::MatrixXd gram = Eigen::MatrixXd(SparseMatrixD(psi.transpose()) * psi);
+  const Eigen::LLT<Eigen::MatrixXd> llt(gram);
+  if (llt.info() == Eigen::Success) {
+    const Eigen::VectorXd l = llt.matrixLLT().diagonal();
+    if (l.minCoeff() > 1e-6 * l.maxCoeff()) {
+      // U Lᵀ = Ψ_R: U = Ψ_R L⁻ᵀ.
+      llt.matrixU().solveInPlace<Eigen::OnTheRight>(dense);
+      return dense;
+    }
+  }
+  return orthonormal_basis(dense, tol);
+}
+
 }  // namespace
 
-// Stage 1 of "Known λ" (the header): u₀ = φ_g / ‖φ_g‖ (g: the goal's function), U₁ = an
-// orthonormal basis of span Φ_l ⊖ u₀, and U₁ᵀ (λ I − Q P)(u₀ + U₁ y) = 0: every Φ_l equation but
-// the goal's. It does not depend on the robot: once per planner. Dense, unbalanced.
-void LocalizedLocalPlanner::solve_known_lambda_coarse() {
-  const double lam = lambda_known_;
-  const Eigen::MatrixXd phi(tree_.scaling_functions(level_));
-  const Eigen::Index states = phi.rows(), n_l = phi.cols();
-  const Eigen::VectorXd u0 = phi.col(goal_function_) / phi.col(goal_function_).norm();
-  Eigen::MatrixXd rest(states, std::max<Eigen::Index>(n_l - 1, 0));
-  for (Eigen::Index j = 0, c = 0; j < n_l; ++j)
-    if (j != goal_function_) rest.col(c++) = phi.col(j);
-  rest -= u0 * (u0.transpose() * rest);
-  const Eigen::MatrixXd U1 = orthonormal_basis(rest, options_.rank_tolerance);
-  const Eigen::VectorXd qpu0 = weights_.cwiseProduct(P_ * u0);
-  const Eigen::MatrixXd A1 = lam * Eigen::MatrixXd::Identity(U1.cols(), U1.cols()) -
-                             U1.transpose() * (weights_.asDiagonal() * (P_ * U1));
-  const Eigen::VectorXd y1 = lu_solve(A1, U1.transpose() * qpu0, coarse_residual_);
-  z_coarse_ = u0 + U1 * y1;
+// Stage 1 of "Known λ" (the header): z₀ = Φ_l w with the Galerkin equations of (λ I − Q P) z = 0
+// on V_l, all but the goal's, and the goal's coefficient as the boundary. In Φ_l's own
+// coordinates: the residual Φ_lᵀ (λ I − Q P) Φ_l w = (λ G_l − M_l) w must be parallel to
+// G_l e_g (the test functions ⊥ φ_g see none of it) and φ_gᵀ z₀ = (G_l w)_g = 1 fixes the scale:
+//   [λ G_l − M_l, −G_l e_g; (G_l e_g)ᵀ, 0] [w; μ] = [0; 1],
+// an (n_l + 1)-square dense system, nonsingular also at λ = λ̂_l (where μ = 0 and w = w_l). It is
+// the same solution as an orthonormal basis of span Φ_l ⊖ φ_g (the first version: a pivoted QR
+// of the dense |X| × n_l matrix Φ_l, 0.24 s at depth 3) at (n_l + 1)³ cost. Unbalanced.
+void LocalizedLocalPlanner::solve_known_lambda_coarse(const Eigen::MatrixXd& G_l) {
+  const Eigen::Index n_l = G_l.rows(), g = goal_function_;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n_l + 1, n_l + 1);
+  A.topLeftCorner(n_l, n_l) = lambda_known_ * G_l - Eigen::MatrixXd(M_l_);
+  A.col(n_l).head(n_l) = -G_l.col(g);
+  A.row(n_l).head(n_l) = G_l.col(g).transpose();
+  Eigen::VectorXd b = Eigen::VectorXd::Zero(n_l + 1);
+  b[n_l] = 1;
+  const Eigen::VectorXd y = lu_solve(A, b, coarse_residual_);
+  z_coarse_ = ops_.scaling_rows() * y.head(n_l);
   if (z_coarse_.sum() < 0) z_coarse_ = -z_coarse_;
-  coarse_rank_ = 1 + U1.cols();
+  coarse_rank_ = n_l;
 }
 
 namespace {
@@ -363,7 +424,7 @@ Eigen::VectorXd known_lambda_wavelets(const SparseMatrixD& psi, const Eigen::Vec
   for (Eigen::Index c = 0; c < k; ++c)
     for (SparseMatrixD::InnerIterator it(psi, c); it; ++it)
       dense(map[static_cast<std::size_t>(it.row())], c) = it.value();
-  const Eigen::MatrixXd U2 = orthonormal_basis(dense, rank_tol);
+  const Eigen::MatrixXd U2 = well_conditioned_basis(psi, std::move(dense), rank_tol);
   std::vector<Eigen::Triplet<double>> t;
   Eigen::VectorXd r0(nr);  // ((λ I − Q P) z₀)_R
   for (Eigen::Index i = 0; i < nr; ++i) {
@@ -378,8 +439,10 @@ Eigen::VectorXd known_lambda_wavelets(const SparseMatrixD& psi, const Eigen::Vec
   }
   SparseMatrixD qp_rr(nr, nr);
   qp_rr.setFromTriplets(t.begin(), t.end());
-  const Eigen::MatrixXd A2 =
-      lam * Eigen::MatrixXd::Identity(U2.cols(), U2.cols()) - U2.transpose() * (qp_rr * U2);
+  // U₂ᵀ (λ U₂ − (Q P)_RR U₂), not λ I − …: U₂ᵀU₂ = I only to ~1e-8 when U₂ comes from the
+  // Cholesky route, and with U₂'s own Gram matrix these are the exact Galerkin equations on
+  // span U₂ = span Ψ_LP.
+  const Eigen::MatrixXd A2 = U2.transpose() * (lam * U2 - qp_rr * U2);
   const Eigen::VectorXd c = lu_solve(A2, -(U2.transpose() * r0), *residual);
   const Eigen::VectorXd dz = U2 * c;
   for (Eigen::Index i = 0; i < nr; ++i) z[rows[static_cast<std::size_t>(i)]] += dz[i];
@@ -396,7 +459,7 @@ LocalizedLocalResult LocalizedLocalPlanner::solve_known(const std::vector<std::i
   for (std::int64_t c : selected)
     r.selected_ids.push_back(dictionary_.ids[static_cast<std::size_t>(c)]);
   const Eigen::Index n_l = tree_.dim(level_);
-  const SparseMatrixD psi = select_columns(dictionary_.psi, selected);
+  const SparseMatrixD psi = wavelet_columns(selected);
   r.dim = n_l + psi.cols();
   r.wavelets = psi.cols();
   r.nnz = 0;
@@ -450,7 +513,7 @@ LocalizedLocalResult LocalizedLocalPlanner::solve(const std::vector<std::int64_t
   LocalizedLocalResult r;
   r.level = level_;
   r.k_lp = k_lp_;
-  r.candidate_wavelets = dictionary_.psi.cols();
+  r.candidate_wavelets = dictionary_.size();
   r.selected = selected;
   if (options_.solve == AugmentedSolve::known_lambda) return solve_known(selected, t0, r);
   const AugmentedPencil pen = pencil(selected);  // validates `selected` (InputError) first
@@ -574,33 +637,36 @@ LocalizedLocalResult LocalizedLocalPlanner::plan(
                  "p_passive has " << p_passive.size() << " entries, the tree has " << tree_.states()
                                   << " states");
   const Eigen::VectorXd p1 = optimal_first_step_from_values(p_passive, v_global_);
-  const Eigen::VectorXd d = occupancy_from_transposed(P_star_t_, p1, k_lp_, options_.threads);
+  SparseOccupancy occ = occupancy_on_support(P_star_t_, P_, p1, k_lp_, options_.occupancy_drop);
+  const Eigen::VectorXd& d = occ.d;
   const double occupancy_seconds = since(t0);
 
   // s = d |Ψ_{0:l−1}| (Alg. 3 line 11), one column per index; then Ψ_LP (line 12).
   const auto t1 = Clock::now();
-  const SparseMatrixD& psi = dictionary_.psi;
-  Eigen::VectorXd scores(psi.cols());
-  kernels::parallel_for_chunks(psi.cols(), 256, options_.threads,
-                               [&](std::int64_t b, std::int64_t e) {
-                                 for (std::int64_t c = b; c < e; ++c) {
-                                   double acc = 0;
-                                   for (SparseMatrixD::InnerIterator it(psi, c); it; ++it)
-                                     acc += d[it.row()] * std::abs(it.value());
-                                   scores[c] = acc;
-                                 }
-                               });
+  const std::int64_t candidates = dictionary_.size();
+  Eigen::VectorXd scores(candidates);
+  kernels::parallel_for_chunks(
+      candidates, 256, options_.threads, [&](std::int64_t b, std::int64_t e) {
+        for (std::int64_t c = b; c < e; ++c) {
+          const WaveletId& id = dictionary_.ids[static_cast<std::size_t>(c)];
+          double acc = 0;
+          for (SparseMatrixD::InnerIterator it(tree_.scaling_functions(id.level), id.column); it;
+               ++it)
+            acc += d[it.row()] * std::abs(it.value());
+          scores[c] = acc;
+        }
+      });
   const std::int64_t budget =
       static_cast<std::int64_t>(std::floor(options_.max_share * static_cast<double>(d.size())));
   std::vector<std::int64_t> selected;
-  const std::int64_t k = std::min({options_.top_k > 0 ? options_.top_k : budget, budget,
-                                   static_cast<std::int64_t>(psi.cols())});
+  const std::int64_t k =
+      std::min({options_.top_k > 0 ? options_.top_k : budget, budget, candidates});
   if (k > 0 && options_.selection == WaveletSelection::top_k) {
     LocalPlanOptions lo;
     lo.selection = WaveletSelection::top_k;
     lo.top_k = k;
     selected = select_wavelets(scores, lo);
-  } else if (budget > 0 && psi.cols() > 0 && options_.selection == WaveletSelection::threshold) {
+  } else if (budget > 0 && candidates > 0 && options_.selection == WaveletSelection::threshold) {
     LocalPlanOptions lo;
     lo.selection = WaveletSelection::threshold;
     lo.score_threshold = options_.score_threshold;
@@ -611,7 +677,9 @@ LocalizedLocalResult LocalizedLocalPlanner::plan(
 
   LocalizedLocalResult r = solve(selected);
   r.first_step = p1;
-  r.occupancy = d;
+  r.occupancy = std::move(occ.d);
+  r.occupancy_dropped = occ.dropped_mass;
+  r.occupancy_support = occ.max_support;
   r.scores = std::move(scores);
   r.occupancy_seconds = occupancy_seconds;
   r.score_seconds = score_seconds;

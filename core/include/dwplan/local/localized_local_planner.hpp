@@ -28,13 +28,17 @@
 //     equations of the linear Bellman equation (λ I − Q P) z = 0 on V_l, all but the goal's
 //     (which absorbs what V_l cannot represent there), the goal's coefficient as the boundary.
 //     At full resolution this is the Dirichlet problem the exact z solves; at λ = λ̂_l it returns
-//     the global plan.
-//   stage 2 (Ψ_LP): U₂ an orthonormal basis of span Ψ_LP (it lives on the rows R of the selected
-//     supports) and U₂ᵀ (λ I − Q P)(z₀ + U₂ c) = 0 with stage 1's z₀ fixed: only (Q P)_RR enters.
+//     the global plan. Solved in Φ_l's coordinates, z₀ = Φ_l w: (λ G_l − M_l) w ∥ G_l e_g and
+//     (G_l w)_g = 1, one dense bordered system of n_l + 1 unknowns on the plan's M_l and
+//     G_l = Φ_lᵀΦ_l (no |X| × n_l QR); robot-independent: once per planner.
+//   stage 2 (Ψ_LP): U₂ a well-conditioned basis of span Ψ_LP on the rows R of the selected
+//     supports (Ψ_R L⁻ᵀ, Ψᵀ Ψ = L Lᵀ; a pivoted QR when Ψ is numerically rank deficient) and
+//     U₂ᵀ (λ I − Q P)(z₀ + U₂ c) = 0 with stage 1's z₀ fixed: only (Q P)_RR enters.
 //   ẑ = z₀ + U₂ c ∈ span [Φ_l, Ψ_LP]; the scores and the selection are Alg. 3's. The
 //   completion of nonpositive entries uses the same λ (honest: no second λ̂). Both solves are
-//   dense and unbalanced (pivoted QR, LU; |X| × |X_l| and |R| × |Ψ_LP|): fine while v̂ spans
-//   ≲ 30 (the dense_qr path's limit); no balanced or sparse path yet.
+//   dense and unbalanced ((n_l + 1)² and |R| × |Ψ_LP|): fine while v̂ spans ≲ 30 (the dense_qr
+//   path's limit; the depth-3 plan spans 27.6, its far side floored); no balanced or sparse
+//   path yet.
 // Tried and measured worse (depth-2 test below): the wavelets
 // solved together with Φ_l at known λ (all coefficients but the goal's free) — B w negative on
 // 36–756 states from K = 25 on; Φ_l fixed at the global plan's w_l (−29 % / −31 % at best); the
@@ -47,10 +51,14 @@
 //  - P* and p₁ are built from the plan's v̂ (log domain): P*_nm = P_nm e^{−(v̂_m − c_n)} / Σ_m'
 //    P_nm' e^{−(v̂_m' − c_n)} with c_n = min over row n's support, so ẑ below 1e-308 (depth ≥ 4)
 //    never divides 0 by 0.
-//  - The occupancy is computed at full resolution by k_LP sparse steps p ← p P* (cost k_LP ·
-//    nnz P; measured in bench/localized_local_benchmark.cpp). The compressed route of Alg. 3
-//    lines 3–10 would need G_l⁻¹ on every step (Φ_l is not orthonormal) and lose the density's
-//    positivity, which is what the scores are made of.
+//  - The occupancy is computed at full resolution by k_LP sparse steps p ← p P*, each over the
+//    support of p only, entries below LocalizedLocalOptions::occupancy_drop (1e-12) of the mass
+//    dropped (occupancy_on_support; the dropped mass in the result). Its cost follows the
+//    support, not |X|: depth 3 (12,500 states) 3,611 states at most, 34 ms (every state:
+//    0.20 s); depth 4 (62,500) 3,055 states, 34 ms CPU (every state: 1.3 s); ‖d − d_exact‖₁ =
+//    1e-8 at both (bench BM_Occupancy). The compressed route of Alg. 3 lines 3–10 would need
+//    G_l⁻¹ on every step (Φ_l is not orthonormal) and lose the density's positivity, which is
+//    what the scores are made of.
 //  - The pencil is balanced (LocalizedLocalOptions::balanced): with d_k = v̂ at the anchor of
 //    function k and D = diag(e^{−d}), the pencil (D⁻¹ M D) s = λ (D⁻¹ G D) s, w = D s, has the same
 //    eigenvalues and a solution of small range, and ẑ is unpacked in the log domain
@@ -75,28 +83,40 @@
 //   method                         added  occupancy-weighted on the way        time
 //   eigenpencil, 4·2^l, K 10 % (old) 250 fn 0.250→0.629 +151 % 0.382→0.602 +58 % 0.23 s
 //   eigenpencil, 16·2^l, K 1 %     25 fn  0.250→0.150 −40 %  0.382→0.125 −67 % 0.17 s
-//   known_lambda (defaults)        25 fn  0.250→0.089 −65 %  0.382→0.140 −63 % 0.20 s
-//   known_lambda, K 10 %           250 fn 0.250→0.436 +74 %  0.382→0.236 −38 % 0.29 s
+//   known_lambda (defaults)        25 fn  0.250→0.089 −65 %  0.382→0.140 −63 % 0.12 s
+//   known_lambda, K 10 %           250 fn 0.250→0.436 +74 %  0.382→0.236 −38 % 0.16 s
 //   Bellman region 6 %, plan λ     150 st 0.250→0.182 −27 %  0.382→0.389 +2 %  1 ms
 //   Bellman region 10 %, plan λ    250 st 0.250→0.159 −37 %  0.382→0.367 −4 %  1 ms
 //   Bellman region 6 %, goal λ     150 st 0.250→0.110 −56 %  0.382→0.366 −4 %  1 ms
 //   Bellman region 10 %, goal λ    250 st 0.250→0.087 −65 %  0.382→0.325 −15 % 1 ms
 // (fn = wavelets added to the 25 Φ_l functions, st = states re-solved; plan λ = λ̂_l here:
-// the plan's own goal problem stops unconverged at its max_share 0.25 at depth 2, so the plan
-// keeps λ̂_l; the known_lambda setup solves it to 1e-9 with max_share 1: λ = 0.991931763, exact
-// 0.991931763, in 0.16 s of the 0.20 s.) known_lambda in K (k_LP = 4 · 2^l), occupancy / route:
+// the plan's own goal problem, also with the estimated-gap stop, reaches its max_share 0.25 at
+// depth 2 before the gap estimate is below 1e-9, so the plan keeps λ̂_l; the known_lambda setup
+// solves it with max_share 1: λ = 0.991931763, exact 0.991931763, in 0.09 s of the 0.12 s.
+// Same table with the occupancy on its support, the bordered stage 1 and the Cholesky basis of
+// stage 2 as with every-state steps and QR bases, to the digits shown.)
+// known_lambda in K (k_LP = 4 · 2^l), occupancy / route:
 //   K = 1: −37 / −60 %, 10: −57 / −63, 15: −61 / −63, 25: −65 / −63, 35: −65 / −63,
 //   50: −56 / −64, 75: −40 / −62, 100: −46 / −64, 150: −13 / −60, 250: +74 / −38;
 // k_LP = 8 · 2^l: K = 10 … 50 between −52 and −69 % / −61 … −66 %; 16 · 2^l: erratic (the
 // occupancy then sits at the goal). Many wavelets still go wrong: the Euclidean Galerkin weights
 // the residual by z itself, and near the robot z is e^{−v} small, so its absolute error there
 // exceeds z (the relative best approximation in span B would give −89 % / −76 % at K = 10 %).
-// Cost (bench/localized_local_benchmark.cpp, DWPLAN_BENCH_DEPTHS=3, 12,500 states, 125 bases,
-// 2 threads, beside other jobs): defaults 0.46 s = setup 0.19 s (P*, the dictionary, M_l, stage 1;
-// λ from the plan) + re-plan 0.27 s (occupancy 0.22 s = 1,024 sparse steps, stage 2 0.03 s,
-// completion 0.02 s) against the room-level global plan 0.29 s (its goal eigenvalue included):
-// the re-plan alone is cheaper than the plan, setup + re-plan is 1.6×, and the occupancy is what
-// to shorten next. The eigenpencil at k_LP 16 · 2^l: 1.7 s.
+// Cost (bench/localized_local_benchmark.cpp, one run each, 2 threads, beside other jobs):
+//   depth 3 (12,500 states, 125 bases, K 125): setup 10 ms (M_l and G_l 7 ms, P* 4 ms, stage 1
+//     0.4 ms; λ from the plan) + re-plan 82–90 ms (occupancy 37–40 ms on ≤ 3,611 states, scores
+//     6 ms, stage 2 20 ms, completion 19–23 ms) = 92–100 ms against the room-level global plan
+//     107–116 ms in the same runs: 0.85–0.88×. Before (every-state occupancy, the |X| × n_l QR
+//     of stage 1, the copied dictionary, a QR basis in stage 2): setup 0.17 s + re-plan 0.25 s
+//     = 0.43 s against 0.10 s.
+//   depth 4 (62,500 states, 628 bases): defaults (K = 1 % = 625) 1.01 s = setup 0.06 s +
+//     re-plan 0.94 s (stage 2 0.65 s: the dense |R| × 625 basis and products; completion
+//     0.23 s: 1,934 nonpositive entries and the floored far side, v̂ spanning more than the
+//     unbalanced path holds) against the global plan 0.41 s: 2.4×; with top_k = 125 0.36 s
+//     (stage 2 0.02 s, completion 0.23 s) against 0.41 s. The occupancy (33 ms, 3,055 states)
+//     no longer grows with |X|; the completion and a dense stage 2 at K ∝ |X| do.
+//   The eigenpencil at k_LP 16 · 2^l (depth 3): 0.96 s (occupancy 0.36 s on ≤ 7,812 states,
+//     the pencil 0.54 s; was 1.7 s).
 //
 // Every parallel loop writes disjoint outputs in a fixed order: 1 and 2 threads give the same bits.
 #include <Eigen/Core>
@@ -167,6 +187,10 @@ struct LocalizedLocalOptions {
   /// localized_local_planner.cpp); pivots R_kk ≤ rank_tolerance · R_00 are dropped. In [0, 1e-3].
   double rank_tolerance = 1e-13;
   double z_floor = 1e-12;  ///< floor of ẑ relative to max ẑ, in (0, 1)
+  /// The occupancy is propagated on its support (occupancy_on_support): entries of p_k at or
+  /// below this · Σ p_k are dropped, the dropped mass reported in the result. In [0, 1e-6];
+  /// 0 = exact (only zeros dropped).
+  double occupancy_drop = 1e-12;
   NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;
   int threads = 0;  ///< ≥ 0; 0 = all cores; results do not depend on it
   /// Throws InputError naming the field, its value and the bound.
@@ -176,14 +200,19 @@ struct LocalizedLocalOptions {
 /// The wavelets of levels 0 … l−1 of a localized tree side by side (Ψ_j = Φ_j[:, wavelet_indices
 /// (j)], unpacked, unit-norm columns; levels with C_j = I contribute none).
 struct LocalizedWaveletDictionary {
-  int level = 0;                           ///< l
-  SparseMatrixD psi;                       ///< |X| × Σ_j dim W_j, column-major
+  int level = 0;  ///< l
+  /// |X| × Σ_j dim W_j, column-major; |X| × 0 when built without functions (the planner's: it
+  /// reads the columns from the tree's Φ_j).
+  SparseMatrixD psi;
   std::vector<WaveletId> ids;              ///< per column: level j, column of Φ_j
   std::vector<std::int64_t> anchors;       ///< per column: the state the function is anchored at
   std::vector<std::int64_t> level_offset;  ///< first column of level j (size l + 1)
+  std::int64_t size() const { return static_cast<std::int64_t>(ids.size()); }  ///< columns
 };
-/// 0 ≤ level ≤ tree.levels() (InputError otherwise).
-LocalizedWaveletDictionary localized_wavelet_dictionary(const LocalizedTree& tree, int level);
+/// 0 ≤ level ≤ tree.levels() (InputError otherwise). functions = false: ids, anchors and offsets
+/// only (depth 3: copying the 3.5 M entries of Ψ_{0:7} is 13 ms of the planner's setup).
+LocalizedWaveletDictionary localized_wavelet_dictionary(const LocalizedTree& tree, int level,
+                                                        bool functions = true);
 
 /// P* in the log domain from v̂ (|X| finite values; P square, row-stochastic; InputError
 /// otherwise): returns (P*)ᵀ row-major, so the forward step p ← p P* is a row-parallel product.
@@ -192,14 +221,31 @@ TransitionMatrix optimal_transition_transposed(const TransitionMatrix& P,
 /// p₁ ∝ p(·|x_cur) e^{−v̂} (eq. opt_tran1), summing to 1. p_passive: ≥ 0, finite, positive sum.
 Eigen::VectorXd optimal_first_step_from_values(const Eigen::SparseVector<double>& p_passive,
                                                const Eigen::VectorXd& v_hat);
-/// d = (1/k_LP) Σ_{k=1}^{k_LP} p_k, p_{k+1} = p_k P* (eq. opt_tran2): k_LP − 1 sparse steps.
+/// d = (1/k_LP) Σ_{k=1}^{k_LP} p_k, p_{k+1} = p_k P* (eq. opt_tran2): k_LP − 1 sparse steps over
+/// every state (cost k_LP · nnz P*). The exact reference of occupancy_on_support.
 Eigen::VectorXd occupancy_from_transposed(const TransitionMatrix& P_star_t,
                                           const Eigen::VectorXd& p1, int k_lp, int threads = 0);
+
+/// The occupancy d of eq. opt_tran2 propagated on its support only (what the planner uses).
+struct SparseOccupancy {
+  Eigen::VectorXd d;        ///< (1/k_LP) Σ_k p_k, ≥ 0, Σ d = 1 − (what was dropped, averaged)
+  double dropped_mass = 0;  ///< Σ over steps of the dropped entries: ‖d − d_exact‖₁ ≤ this
+  std::int64_t max_support = 0;  ///< the largest number of states carrying mass in one step
+};
+/// d as occupancy_from_transposed, on the support only: p_{k+1}[t] = Σ_m (P*)ᵀ_tm p_k[m] is
+/// gathered for the states t reachable from where p_k > 0 (successors from P: P*'s pattern is
+/// P's, P*_nm = 0 only where P_nm = 0 or e^{−v̂} underflows), and entries of p_{k+1} at or below
+/// drop_tolerance · Σ p_{k+1} are dropped (in [0, 1); 0 drops only exact zeros: d to round-off).
+/// Cost Σ_k (nnz of the gathered rows); the rows gathered only grow. Serial, deterministic.
+SparseOccupancy occupancy_on_support(const TransitionMatrix& P_star_t, const TransitionMatrix& P,
+                                     const Eigen::VectorXd& p1, int k_lp, double drop_tolerance);
 
 /// One augmented pencil (Alg. 3 line 13) and its solution.
 struct LocalizedLocalResult {
   int level = 0, k_lp = 0;
-  Eigen::VectorXd first_step, occupancy;  ///< p₁ and d (full resolution, ≥ 0, Σ = 1)
+  Eigen::VectorXd first_step, occupancy;  ///< p₁ and d (full resolution, ≥ 0, Σ ≈ 1)
+  double occupancy_dropped = 0;           ///< SparseOccupancy::dropped_mass
+  std::int64_t occupancy_support = 0;     ///< SparseOccupancy::max_support
   Eigen::VectorXd scores;                 ///< s over the dictionary
   std::vector<std::int64_t> selected;     ///< dictionary columns of Ψ_LP, best first
   std::vector<WaveletId> selected_ids;
@@ -264,7 +310,9 @@ class LocalizedLocalPlanner {
   double lambda_global_ = 0;
   TransitionMatrix P_star_t_;
   LocalizedWaveletDictionary dictionary_;
-  SparseMatrixD M_l_, G_l_, phi_t_, k_t_;  // M_l, Φ_lᵀΦ_l, Φ_lᵀ, K_lᵀ (= rows of P Φ_l)
+  // M_l, Φ_lᵀΦ_l; Φ_lᵀ, K_lᵀ (= rows of P Φ_l) for the eigenpencil only (else empty: pencil()
+  // forms them when called).
+  SparseMatrixD M_l_, G_l_, phi_t_, k_t_;
   double setup_seconds_ = 0;
   double lambda_known_ = 0;  // λ of AugmentedSolve::known_lambda
   std::string lambda_source_ = "pencil";
@@ -273,8 +321,9 @@ class LocalizedLocalPlanner {
   Eigen::VectorXd z_coarse_;        // known_lambda's stage 1 (|X|, unbalanced)
   double coarse_residual_ = 0;
   std::int64_t coarse_rank_ = 0;
-  void solve_known_lambda_coarse();
+  void solve_known_lambda_coarse(const Eigen::MatrixXd& G_l);  // G_l = Φ_lᵀΦ_l, dense
   void check_selection(const std::vector<std::int64_t>& selected) const;
+  SparseMatrixD wavelet_columns(const std::vector<std::int64_t>& selected) const;  // Ψ_LP
   LocalizedLocalResult solve_known(const std::vector<std::int64_t>& selected,
                                    std::chrono::steady_clock::time_point t0,
                                    LocalizedLocalResult& r) const;
