@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -281,7 +282,9 @@ TEST(GalerkinPlanner, BalancedPlanResolvesTheCorridorsRange) {
 // largest d of its functions) is far below v at the corridor's far end, so the completed
 // s = e^{v0 − v} is tiny; it must still be taken (v = v0 − log s), not floored at z_floor · max s,
 // which would fix v = v0 + 27.6 there. Every completed row then satisfies its Bellman equation
-// with the plan's λ̂: r_n = v_n − h q_n + log Σ_m P_nm e^{−v_m} − log λ̂ = 0.
+// with the plan's λ̂: r_n = v_n − h q_n + log Σ_m P_nm e^{−v_m} − log λ̂ = 0. (Only the nonpositive
+// rows are completed here, trusted_range = ∞: on this corridor the coarse v̂ is off by up to 260,
+// beyond what one completion resolves.)
 TEST(GalerkinPlanner, BalancedCompletionKeepsRatiosFarBelowTheFloor) {
   const Corridor c = make_corridor(300);
   LocalizedTreeOptions to;
@@ -293,11 +296,55 @@ TEST(GalerkinPlanner, BalancedCompletionKeepsRatiosFarBelowTheFloor) {
   balanced.balanced = true;
   const int level = std::min(tree.levels(), 2);
   const GalerkinOperators ops = GalerkinOperators::build(tree, c.P, level, 1);
+  balanced.trusted_range = std::numeric_limits<double>::infinity();
   const PlanResult b = plan_galerkin(tree, ops, c.P, c.task, balanced);
   ASSERT_TRUE(b.v.allFinite());
   ASSERT_GT(b.completed, 0) << "the test needs completed rows at level " << level;
   EXPECT_EQ(b.floored, 0) << "completed rows floored at level " << level;
   const BellmanCertificate cert = bellman_certificate(c.P, c.task, b.v, 1);
+  std::int64_t solved = 0;
+  for (Eigen::Index n = 0; n < b.v.size(); ++n)
+    solved += std::abs(cert.residual[n] + cert.c - std::log(b.lambda)) <= 1e-8;
+  EXPECT_GE(solved, b.completed);
+}
+
+// GalerkinPlannerOptions::trusted_range (issues 14/15): the balanced room-level plan keeps its v̂
+// only within trusted_range of the goal and re-solves the rest from the Bellman equation with the
+// goal's λ; on the depth-2 fractal task (25 bases, v range ≈ 20) a range of 4 re-solves most
+// states and cuts the RMS v error by 40 % or more (measured 0.460 → 0.218) against completing only
+// the nonpositive rows, with nothing floored; every re-solved row satisfies its Bellman equation.
+TEST(GalerkinPlanner, TrustedRangeResolvesTheFarValues) {
+#ifdef DWPLAN_SANITIZED_BUILD
+  GTEST_SKIP() << "the depth-2 task is too slow under ASan/UBSan; checked in Release";
+#endif
+  const std::unique_ptr<FractalTask> f = make_fractal_task(2);
+  const Eigen::MatrixXd coords = f->chain.states;
+  const LocalizedTree t = LocalizedTree::build(f->chain.P, LocalizedTreeOptions{}, &coords);
+  int room = t.levels();
+  for (int j = t.levels(); j >= 0; --j)
+    if (t.dim(j) <= 50) room = j;
+  const GalerkinOperators ops = GalerkinOperators::build(t, f->chain.P, room);
+  const Eigen::VectorXd v = -(f->exact.z / f->exact.z.maxCoeff()).array().log();
+  GalerkinPlannerOptions all;
+  all.balanced = true;
+  all.trusted_range = std::numeric_limits<double>::infinity();
+  GalerkinPlannerOptions near = all;
+  near.trusted_range = 4;
+  const PlanResult a = plan_galerkin(t, ops, f->chain.P, f->task, all);
+  const PlanResult b = plan_galerkin(t, ops, f->chain.P, f->task, near);
+  ASSERT_TRUE(a.v.allFinite() && b.v.allFinite());
+  const double rms_all = value_errors(v, a.v).rms, rms_near = value_errors(v, b.v).rms;
+  std::printf(
+      "room level %d (%lld bases): RMS v error %.4f (nonpositive rows, %lld completed) -> "
+      "%.4f (trusted range 4, %lld completed)\n",
+      room, static_cast<long long>(t.dim(room)), rms_all, static_cast<long long>(a.completed),
+      rms_near, static_cast<long long>(b.completed));
+  EXPECT_GT(b.completed, a.completed);
+  EXPECT_GT(b.completed, f->chain.P.rows() / 2);
+  EXPECT_EQ(b.floored, 0);
+  EXPECT_NEAR(b.lambda, f->exact.lambda, 1e-9 * f->exact.lambda) << b.message;
+  EXPECT_LT(rms_near, 0.6 * rms_all);
+  const BellmanCertificate cert = bellman_certificate(f->chain.P, f->task, b.v, 1);
   std::int64_t solved = 0;
   for (Eigen::Index n = 0; n < b.v.size(); ++n)
     solved += std::abs(cert.residual[n] + cert.c - std::log(b.lambda)) <= 1e-8;

@@ -45,11 +45,22 @@ TEST(GoalEigenvalue, ASmallBallIsAStrictLowerBoundAndSaysItStoppedEarly) {
   GoalEigenvalueOptions o;
   o.initial_states = 1;
   o.max_share = 2.0 / 300.0;  // 2 states
+  o.min_cap = 1;
   const GoalEigenvalue g = goal_region_eigenvalue(c.P, c.task.weights(), {0}, o);
   EXPECT_FALSE(g.converged);
   EXPECT_EQ(g.states, 2);
   EXPECT_LT(g.lambda, c.lambda * (1 - 1e-4));
   EXPECT_NE(g.message.find("max_share"), std::string::npos) << g.message;
+}
+
+// A chain smaller than min_cap (default 4,096) is searched whole, whatever max_share says.
+TEST(GoalEigenvalue, ASmallChainIsSearchedWhole) {
+  const testing::Corridor c = testing::make_corridor(300);
+  GoalEigenvalueOptions o;
+  o.max_share = 0.01;
+  const GoalEigenvalue g = goal_region_eigenvalue(c.P, c.task.weights(), {0}, o);
+  EXPECT_TRUE(g.converged) << g.message;
+  EXPECT_LE(std::abs(g.lambda - c.lambda) / c.lambda, 1e-9);
 }
 
 TEST(GoalEigenvalue, TheWholeChainGivesTheFullEigenvalue) {
@@ -82,6 +93,9 @@ TEST(GoalEigenvalue, BadInputThrowsNamingTheProblem) {
   GoalEigenvalueOptions o;
   o.max_share = 0;
   throws_with([&] { goal_region_eigenvalue(c.P, w, {0}, o); }, "max_share");
+  o = {};
+  o.min_cap = 0;
+  throws_with([&] { goal_region_eigenvalue(c.P, w, {0}, o); }, "min_cap");
   o = {};
   o.tolerance = -1;
   throws_with([&] { goal_region_eigenvalue(c.P, w, {0}, o); }, "tolerance");

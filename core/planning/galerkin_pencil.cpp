@@ -39,6 +39,8 @@ void rayleigh(const MatM& M, const MatG& G, const Eigen::VectorXd& w, double& la
 bool lu_ok(const Eigen::UmfPackLU<SparseMatrixD>& lu) { return lu.info() == Eigen::Success; }
 bool lu_ok(const Eigen::PartialPivLU<Eigen::MatrixXd>&) { return true; }  // checked by the solve
 
+constexpr int kStallSteps = 25;  // inverse_iteration's stall rule (see there)
+
 /// Inverse iteration x ← (M − σ G)⁻¹ G x from `start` (validated by the caller), LU of type LU.
 template <class Mat, class LU>
 PencilSolution inverse_iteration(const Mat& M, const Mat& G, const Eigen::VectorXd& start,
@@ -85,6 +87,9 @@ PencilSolution inverse_iteration(const Mat& M, const Mat& G, const Eigen::Vector
     detail << "LU factorization of (M - sigma G) failed at sigma = " << sigma;
   }
   double previous = residual;
+  double best = residual;
+  int since_best = 0;
+  bool stalled = false;
   for (int k = 0; !issue && k < max_iterations; ++k) {
     const Eigen::VectorXd gx = G * x;
     Eigen::VectorXd next = lu.solve(gx);
@@ -100,6 +105,17 @@ PencilSolution inverse_iteration(const Mat& M, const Mat& G, const Eigen::Vector
     rayleigh(M, G, x, rho, residual);
     if (residual <= tolerance) {
       converged = true;
+      break;
+    }
+    // A residual that has not dropped by 10 % in kStallSteps steps, with the shift already moved,
+    // sits on the pencil's round-off floor (cond(G_j) reaches 1e11 at fine localized levels):
+    // further steps change nothing but the time (measured, depth-5 fractal task: level 11, 2,499
+    // bases, 300 dense steps per solve and three solves, 32 s of a 46 s plan).
+    if (residual < 0.9 * best) {
+      best = residual;
+      since_best = 0;
+    } else if (++since_best >= kStallSteps && out.factorizations > 1) {
+      stalled = true;
       break;
     }
     // Stalling (less than a halving per step) with the shift far from the quotient: move σ next
@@ -129,7 +145,8 @@ PencilSolution inverse_iteration(const Mat& M, const Mat& G, const Eigen::Vector
   } else {
     out.status = EigenStatus::not_converged;
     detail << "residual " << residual << " after " << out.iterations << " inverse iterations ("
-           << out.factorizations << " factorizations), tolerance " << tolerance;
+           << out.factorizations << " factorizations), tolerance " << tolerance
+           << (stalled ? " (stalled: no 10 % gain in the last steps)" : "");
   }
   out.message = detail.str();
   out.seconds = seconds_since(t0);

@@ -61,6 +61,8 @@ void GalerkinPlannerOptions::validate(const LocalizedTree& tree, int level) cons
                                                 << max_refactorizations << " must be >= 0");
   DWPLAN_REQUIRE(z_floor > 0 && z_floor < 1,
                  "GalerkinPlannerOptions.z_floor = " << z_floor << " must be in (0, 1)");
+  DWPLAN_REQUIRE(trusted_range >= 0,
+                 "GalerkinPlannerOptions.trusted_range = " << trusted_range << " must be >= 0");
   DWPLAN_REQUIRE(threads >= 0, "GalerkinPlannerOptions.threads = " << threads << " must be >= 0");
   DWPLAN_REQUIRE(initial_value.size() == 0 ||
                      (initial_value.size() == tree.states() && initial_value.allFinite()),
@@ -305,9 +307,21 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
   const Eigen::SparseMatrix<double, Eigen::RowMajor>& phi_rows = ops.scaling_rows();
   const Eigen::Index N = tree.states();
   // λ for the completion and the result (GalerkinPlannerOptions::goal_eigenvalue): the goal's
-  // Dirichlet problems, seeded at the states of least v̂.
-  auto use_goal_eigenvalue = [&](const std::vector<Eigen::Index>& seeds,
-                                 const Eigen::VectorXd& z_start) {
+  // Dirichlet problems.
+  // The seeds: the task's goal, the states of least cost (largest weight e^{−h q}); a task of
+  // constant cost has no goal, and the states of least v̂ are taken instead. (v̂ alone is not
+  // reliable: measured on the depth-4 task room86, every goal-disk row of the balanced room-level
+  // plan unpacks to a nonpositive sum, and the rule "positive rows with v̂ ≤ min v̂ + 1" found no
+  // seed, leaving λ̂ off by 5e-4: route error 162 % of the v range, 8.2 % with these seeds.)
+  std::vector<Eigen::Index> goal_states;
+  {
+    const double top = weights.maxCoeff();
+    for (Eigen::Index n = 0; n < N; ++n)
+      if (weights[n] >= top * (1 - 1e-12)) goal_states.push_back(n);
+    if (static_cast<Eigen::Index>(goal_states.size()) == N) goal_states.clear();
+  }
+  auto use_goal_eigenvalue = [&](std::vector<Eigen::Index> seeds, const Eigen::VectorXd& z_start) {
+    if (!goal_states.empty()) seeds = goal_states;
     if (!options.goal_eigenvalue || seeds.empty()) return;
     const GoalEigenvalue g =
         goal_region_eigenvalue(P, weights, seeds, options.goal_eigenvalue_options, z_start);
@@ -373,6 +387,12 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
       }
     }
     v0.array() -= v0.minCoeff();
+    std::int64_t nonpositive_rows = 0;
+    for (Eigen::Index r = 0; r < N; ++r) nonpositive_rows += z_tilde[r] == 0;
+    // Rows beyond trusted_range of the least v̂ are re-solved too (the plain path's z_floor of
+    // 1e-12 does the same beyond 27.6): see GalerkinPlannerOptions::trusted_range.
+    for (Eigen::Index r = 0; r < N; ++r)
+      if (v0[r] > options.trusted_range) z_tilde[r] = 0;
     tm.unpack_seconds = detail::seconds_since(tu);
     if (options.goal_eigenvalue) {
       std::vector<Eigen::Index> seeds;
@@ -384,23 +404,28 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     }
     auto tp = std::chrono::steady_clock::now();
     const TransitionMatrix B = balanced_matrix(P, task, v0, options.threads);
+    const bool completion = options.nonpositive_policy == NonpositivePolicy::bellman_completion;
     // The floor guards z's range in the plain path; here the completed s = e^{v0 − v} is a ratio
     // to the guess, and v = v0 − log s is representable for every positive s. Flooring s at
-    // z_floor · max s (1e-12) would fix v = v0 + 27.6 wherever the guess v0 (the largest d of the
-    // row's functions) is low by more than that — measured: 5,555 rows of the depth-4 task
-    // room332 — so only rows the completion leaves nonpositive are floored (at the least normal).
+    // z_floor · max s (1e-12) would fix v = v0 + 27.6 wherever the guess v0 is low by more than
+    // that — measured: 5,555 rows of the depth-4 task room332 — so the completion keeps every
+    // positive s (the LU of this M-matrix resolves them far below 1e-16 of the largest: on the
+    // depth-4 tasks, fixing only s ≥ 1e-8 of the largest and re-solving the rest in further
+    // rounds gave the same values), and only the rows it leaves nonpositive take the plain floor
+    // v0 − log z_floor (not v0 + 708).
     FlooredDesirability fd =
         apply_nonpositive_policy(options.nonpositive_policy, B, Eigen::VectorXd::Ones(N),
                                  result.lambda > 0 ? result.lambda : 1.0, z_tilde,
-                                 options.nonpositive_policy == NonpositivePolicy::bellman_completion
-                                     ? std::numeric_limits<double>::min()
-                                     : options.z_floor);
+                                 completion ? std::numeric_limits<double>::min() : options.z_floor);
+    if (completion)
+      for (Eigen::Index n = 0; n < N; ++n)
+        if (fd.z[n] <= std::numeric_limits<double>::min()) fd.z[n] = options.z_floor;
     result.v = v0 - fd.z.array().log().matrix();
-    result.v.array() -= result.v.minCoeff();
-    result.z = (-result.v.array()).exp().matrix();
-    result.nonpositive = fd.nonpositive;
+    result.nonpositive = nonpositive_rows;
     result.floored = fd.floored;
     result.completed = fd.completed;
+    result.v.array() -= result.v.minCoeff();
+    result.z = (-result.v.array()).exp().matrix();
     tm.completion_seconds = detail::seconds_since(tp);
   }
   result.unpack_seconds = tm.unpack_seconds + tm.completion_seconds;

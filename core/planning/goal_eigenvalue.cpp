@@ -125,6 +125,7 @@ void GoalEigenvalueOptions::validate() const {
                  "GoalEigenvalueOptions.initial_states = " << initial_states << " must be >= 1");
   DWPLAN_REQUIRE(max_share > 0 && max_share <= 1,
                  "GoalEigenvalueOptions.max_share = " << max_share << " must be in (0, 1]");
+  DWPLAN_REQUIRE(min_cap >= 1, "GoalEigenvalueOptions.min_cap = " << min_cap << " must be >= 1");
   DWPLAN_REQUIRE(std::isfinite(tolerance) && tolerance > 0,
                  "GoalEigenvalueOptions.tolerance = " << tolerance << " must be > 0");
 }
@@ -151,8 +152,9 @@ GoalEigenvalue goal_region_eigenvalue(const TransitionMatrix& P, const Eigen::Ve
       start.size() == 0 || (start.size() == N && start.allFinite() && (start.array() >= 0).all()),
       "goal_region_eigenvalue: start has " << start.size() << " entries for " << N
                                            << " states (finite, >= 0) or is empty");
-  const std::int64_t cap = std::max<std::int64_t>(
-      1, static_cast<std::int64_t>(std::floor(options.max_share * static_cast<double>(N))));
+  const std::int64_t cap = std::min<std::int64_t>(
+      N, std::max<std::int64_t>(options.min_cap, static_cast<std::int64_t>(std::floor(
+                                                     options.max_share * static_cast<double>(N)))));
   const std::vector<Eigen::Index> order = breadth_first(P, seeds, cap);
   const std::int64_t reachable = static_cast<std::int64_t>(order.size());
   GoalEigenvalue out;

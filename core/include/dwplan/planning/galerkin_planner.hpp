@@ -139,13 +139,26 @@ struct GalerkinPlannerOptions {
   int max_iterations = 300;      ///< inverse-iteration steps per iterative level (≥ 1)
   int max_refactorizations = 6;  ///< LU refactorizations with a closer shift per level (≥ 0)
   /// Floor of ẑ relative to max ẑ, in (0, 1). Balanced with the Bellman completion, the completed
-  /// entries are ratios to the coarse guess and only nonpositive ones are floored.
+  /// entries are ratios to the coarse guess: they are kept however small, and only the entries the
+  /// completion leaves nonpositive take this floor.
   double z_floor = 1e-12;
+  /// Balanced with the Bellman completion: the rows whose v̂ exceeds its least by more than this
+  /// (≥ 0) are re-solved from the Bellman equation with the goal's λ, the rest are its boundary
+  /// values. The plain path does the same beyond −log z_floor = 27.6, where ẑ stops being
+  /// resolved; here the limit is the basis, not the arithmetic: the room-level v̂ is accurate near
+  /// the goal and ~8 % too flat along the route, and the completion with the goal's λ is exact
+  /// given its boundary. Measured, depth-4 fractal tasks (fractal / room332 / room302, route RMS
+  /// error as a share of the v range; plan time beside other jobs): ∞ (only nonpositive rows)
+  /// 2.74 / 10.5 / 9.2 % in 0.46–0.61 s; 30: 1.45 / 1.39 / 1.06 %; 15: 0.66 / 0.15 / 0.13 % in
+  /// 0.63–0.78 s; 8: 0.25 / 0.04 / 0.04 %. Cost: the completion's sparse LU grows from ~45 % to
+  /// ~95 % of the states.
+  double trusted_range = 15;
   /// What happens to entries of ẑ_l below z_floor (dwplan/planning/desirability_policy.hpp).
   NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;
   int threads = 0;  ///< threads for the products (≥ 0; 0 = all cores); results do not depend on it
   /// λ for the completion and PlanResult::lambda from the Dirichlet problems around the goal
-  /// (planning/goal_eigenvalue.hpp; seeds: the states with v̂ within 1 of its least) instead of the
+  /// (planning/goal_eigenvalue.hpp; seeds: the task's least-cost states, or for a constant cost
+  /// the states of least v̂) instead of the
   /// pencil's λ̂ (the level records keep λ̂_j). The completion re-solves far states with a fixed λ,
   /// and an error δ in log λ adds δ per step to v there; the goal λ is accurate to ~1e-9 (the
   /// room-level λ̂ to ~5e-4). Kept λ̂ when the goal problem does not converge (`message` says so).

@@ -38,8 +38,11 @@ namespace dwplan {
 
 struct GoalEigenvalueOptions {
   std::int64_t initial_states = 256;  ///< |F| of the first ball (≥ 1)
-  double max_share = 0.25;            ///< |F| ≤ max_share · |X|, in (0, 1]
-  double tolerance = 1e-9;            ///< estimated relative gap that stops the doublings (> 0)
+  double max_share = 0.25;            ///< |F| ≤ max(max_share · |X|, min_cap), in (0, 1]
+  /// The cap is at least this many states (≥ 1): on small chains a quarter of |X| is too few
+  /// (depth 2, 2,500 states: the balls stopped unconverged at 625, λ̂ stayed 5e-4 off).
+  std::int64_t min_cap = 4096;
+  double tolerance = 1e-9;  ///< estimated relative gap that stops the doublings (> 0)
   /// Throws InputError naming the field, its value and the bound.
   void validate() const;
 };
