@@ -389,10 +389,15 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     v0.array() -= v0.minCoeff();
     std::int64_t nonpositive_rows = 0;
     for (Eigen::Index r = 0; r < N; ++r) nonpositive_rows += z_tilde[r] == 0;
-    // Rows beyond trusted_range of the least v̂ are re-solved too (the plain path's z_floor of
-    // 1e-12 does the same beyond 27.6): see GalerkinPlannerOptions::trusted_range.
+    // Rows beyond trusted_range of the least v̂ of a positive row are re-solved too (the plain
+    // path's z_floor of 1e-12 does the same beyond 27.6): see GalerkinPlannerOptions::
+    // trusted_range. (The least v0 overall may sit on a nonpositive row, whose v0 is a fallback:
+    // measured at depth 5, every positive row was more than 15 above it.)
+    double least_positive = std::numeric_limits<double>::infinity();
     for (Eigen::Index r = 0; r < N; ++r)
-      if (v0[r] > options.trusted_range) z_tilde[r] = 0;
+      if (z_tilde[r] > 0) least_positive = std::min(least_positive, v0[r]);
+    for (Eigen::Index r = 0; r < N; ++r)
+      if (v0[r] > least_positive + options.trusted_range) z_tilde[r] = 0;
     tm.unpack_seconds = detail::seconds_since(tu);
     if (options.goal_eigenvalue) {
       std::vector<Eigen::Index> seeds;
@@ -403,6 +408,21 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
       use_goal_eigenvalue(seeds, z_start);
     }
     auto tp = std::chrono::steady_clock::now();
+    if (!std::isfinite(least_positive)) {
+      // No row of ẑ is positive: nothing to serve as boundary values; keep the guess (finite).
+      result.v = v0;
+      result.nonpositive = nonpositive_rows;
+      result.floored = N;
+      result.z = (-result.v.array()).exp().matrix();
+      result.message += (result.message.empty() ? "" : "; ") +
+                        std::string(
+                            "no row of the unpacked plan is positive: v-hat is the coarse "
+                            "guess, not completed");
+      tm.completion_seconds = detail::seconds_since(tp);
+      result.unpack_seconds = tm.unpack_seconds + tm.completion_seconds;
+      result.seconds = detail::seconds_since(t0);
+      return result;
+    }
     const TransitionMatrix B = balanced_matrix(P, task, v0, options.threads);
     const bool completion = options.nonpositive_policy == NonpositivePolicy::bellman_completion;
     // The floor guards z's range in the plain path; here the completed s = e^{v0 − v} is a ratio
