@@ -40,7 +40,10 @@
 // with that λ) and v̂ = −log ẑ, never NaN or Inf. Why the goal's λ: the completion re-solves far
 // rows with a fixed λ and an error δ in log λ adds δ per step there; measured on the depth-4
 // fractal task at the room level (balanced): λ relative error 5.0e-4 → 4e-15, route RMS v error
-// 3.96 % → 2.74 % of the v range, v at the start −12.4 → −7.3.
+// 3.96 % → 2.74 % of the v range, v at the start −12.4 → −7.3. Balanced, the completion also
+// re-solves every row beyond trusted_range of the goal (the room-level v̂ is ~8 % too flat along
+// the route, and the completion with the goal's λ is exact given its boundary): route error
+// 2.74 % → 0.66 %, mean over the ten depth-4 scale tasks 2.5 % (see trusted_range).
 //
 // Balancing (issue 14, GalerkinPlannerOptions::balanced): far from the goal z = e^{−v} is far
 // below what an eigensolver resolves relative to max z (v ranges over ≈ 95 at depth 4), so w_j's
