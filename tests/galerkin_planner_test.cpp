@@ -278,6 +278,17 @@ TEST(GalerkinPlanner, BalancedPlanResolvesTheCorridorsRange) {
   EXPECT_EQ(b2.lambda, b0.lambda);
 }
 
+// The rows whose log-form Bellman equation holds with the plan's λ to 1e-8:
+// |v_n − h q_n + log Σ_m P_nm e^{−v_m} − log λ| = |r_n + c − log λ| (bellman_certificate.hpp).
+std::int64_t rows_solving_bellman(const TransitionMatrix& P, const Task& task,
+                                  const PlanResult& plan) {
+  const BellmanCertificate cert = bellman_certificate(P, task, plan.v, 1);
+  std::int64_t solved = 0;
+  for (Eigen::Index n = 0; n < plan.v.size(); ++n)
+    solved += std::abs(cert.residual[n] + cert.c - std::log(plan.lambda)) <= 1e-8;
+  return solved;
+}
+
 // The balanced completion (issue 14): at a coarse level the guess v0 of a nonpositive row (the
 // largest d of its functions) is far below v at the corridor's far end, so the completed
 // s = e^{v0 − v} is tiny; it must still be taken (v = v0 − log s), not floored at z_floor · max s,
@@ -301,11 +312,7 @@ TEST(GalerkinPlanner, BalancedCompletionKeepsRatiosFarBelowTheFloor) {
   ASSERT_TRUE(b.v.allFinite());
   ASSERT_GT(b.completed, 0) << "the test needs completed rows at level " << level;
   EXPECT_EQ(b.floored, 0) << "completed rows floored at level " << level;
-  const BellmanCertificate cert = bellman_certificate(c.P, c.task, b.v, 1);
-  std::int64_t solved = 0;
-  for (Eigen::Index n = 0; n < b.v.size(); ++n)
-    solved += std::abs(cert.residual[n] + cert.c - std::log(b.lambda)) <= 1e-8;
-  EXPECT_GE(solved, b.completed);
+  EXPECT_GE(rows_solving_bellman(c.P, c.task, b), b.completed);
 }
 
 // GalerkinPlannerOptions::trusted_range (issues 14/15): the balanced room-level plan keeps its v̂
@@ -344,11 +351,7 @@ TEST(GalerkinPlanner, TrustedRangeResolvesTheFarValues) {
   EXPECT_EQ(b.floored, 0);
   EXPECT_NEAR(b.lambda, f->exact.lambda, 1e-9 * f->exact.lambda) << b.message;
   EXPECT_LT(rms_near, 0.6 * rms_all);
-  const BellmanCertificate cert = bellman_certificate(f->chain.P, f->task, b.v, 1);
-  std::int64_t solved = 0;
-  for (Eigen::Index n = 0; n < b.v.size(); ++n)
-    solved += std::abs(cert.residual[n] + cert.c - std::log(b.lambda)) <= 1e-8;
-  EXPECT_GE(solved, b.completed);
+  EXPECT_GE(rows_solving_bellman(f->chain.P, f->task, b), b.completed);
 }
 
 // Issue 15's accuracy target on the paper's depth-2 task: at every level with ≥ 30 bases, the

@@ -31,6 +31,26 @@ const char* to_string(AugmentedSolve solve) {
 
 namespace {
 
+/// r's values from f; when the solution had no usable (positive) entry, a failed solve, the
+/// global plan's v_global instead, with a numerical_issue status naming `what` solution it was.
+void store_values(LocalizedLocalResult& r, FlooredDesirability f, bool usable,
+                  const Eigen::VectorXd& v_global, const char* what) {
+  if (!usable) {
+    f = FlooredDesirability{};
+    f.v = v_global;
+    f.z = (-(v_global.array() - v_global.minCoeff())).exp().matrix();
+    f.nonpositive = static_cast<std::int64_t>(v_global.size());
+    if (r.status == EigenStatus::converged) r.status = EigenStatus::numerical_issue;
+    r.message =
+        std::string("the ") + what + " solution has no positive entry; the global plan is kept";
+  }
+  r.z = std::move(f.z);
+  r.v = std::move(f.v);
+  r.nonpositive = f.nonpositive;
+  r.floored = f.floored;
+  r.completed = f.completed;
+}
+
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
@@ -491,18 +511,8 @@ LocalizedLocalResult LocalizedLocalPlanner::solve_known(const std::vector<std::i
     z_raw /= top;
     f = apply_nonpositive_policy(options_.nonpositive_policy, P_, weights_, lambda_known_, z_raw,
                                  options_.z_floor);
-  } else {
-    f.v = v_global_;
-    f.z = (-(v_global_.array() - v_global_.minCoeff())).exp().matrix();
-    f.nonpositive = static_cast<std::int64_t>(v_global_.size());
-    if (r.status == EigenStatus::converged) r.status = EigenStatus::numerical_issue;
-    r.message = "the known-lambda solution has no positive entry; the global plan is kept";
   }
-  r.z = std::move(f.z);
-  r.v = std::move(f.v);
-  r.nonpositive = f.nonpositive;
-  r.floored = f.floored;
-  r.completed = f.completed;
+  store_values(r, std::move(f), top > 0, v_global_, "known-lambda");
   r.unpack_seconds = since(t2);
   r.seconds = since(t0);
   return r;
@@ -612,19 +622,8 @@ LocalizedLocalResult LocalizedLocalPlanner::solve(const std::vector<std::int64_t
   if (std::isfinite(max_log)) {
     f = apply_nonpositive_policy(options_.nonpositive_policy, P_, weights_, lambda, z_raw,
                                  options_.z_floor);
-  } else {
-    // No usable row (a failed solve): keep the global plan rather than a meaningless vector.
-    f.v = v_global_;
-    f.z = (-(v_global_.array() - v_global_.minCoeff())).exp().matrix();
-    f.nonpositive = states;
-    if (r.status == EigenStatus::converged) r.status = EigenStatus::numerical_issue;
-    r.message = "the augmented solution has no positive entry; the global plan is kept";
   }
-  r.z = std::move(f.z);
-  r.v = std::move(f.v);
-  r.nonpositive = f.nonpositive;
-  r.floored = f.floored;
-  r.completed = f.completed;
+  store_values(r, std::move(f), std::isfinite(max_log), v_global_, "augmented");
   r.unpack_seconds = since(t2);
   r.seconds = since(t0);
   return r;
