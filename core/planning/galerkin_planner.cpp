@@ -396,8 +396,13 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     double least_positive = std::numeric_limits<double>::infinity();
     for (Eigen::Index r = 0; r < N; ++r)
       if (z_tilde[r] > 0) least_positive = std::min(least_positive, v0[r]);
+    const Eigen::VectorXd positive_rows = z_tilde;  // the fallback below
+    std::int64_t untrusted = 0;
     for (Eigen::Index r = 0; r < N; ++r)
-      if (v0[r] > least_positive + options.trusted_range) z_tilde[r] = 0;
+      if (z_tilde[r] > 0 && v0[r] > least_positive + options.trusted_range) {
+        z_tilde[r] = 0;
+        ++untrusted;
+      }
     tm.unpack_seconds = detail::seconds_since(tu);
     if (options.goal_eigenvalue) {
       std::vector<Eigen::Index> seeds;
@@ -433,10 +438,24 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     // depth-4 tasks, fixing only s ≥ 1e-8 of the largest and re-solving the rest in further
     // rounds gave the same values), and only the rows it leaves nonpositive take the plain floor
     // v0 − log z_floor (not v0 + 708).
-    FlooredDesirability fd =
-        apply_nonpositive_policy(options.nonpositive_policy, B, Eigen::VectorXd::Ones(N),
-                                 result.lambda > 0 ? result.lambda : 1.0, z_tilde,
-                                 completion ? std::numeric_limits<double>::min() : options.z_floor);
+    const double lambda = result.lambda > 0 ? result.lambda : 1.0;
+    const double floor = completion ? std::numeric_limits<double>::min() : options.z_floor;
+    FlooredDesirability fd = apply_nonpositive_policy(
+        options.nonpositive_policy, B, Eigen::VectorXd::Ones(N), lambda, z_tilde, floor);
+    // A trusted range that leaves rows unresolved (the guess too far below v over a large
+    // region: measured at depth 5, 54,554 of 251,992 re-solved rows came back nonpositive and
+    // the route error rose from 4.2 % to 46 %) is not used: the completion then re-solves only
+    // the nonpositive rows, as without it.
+    if (completion && untrusted > 0 && fd.floored > 0) {
+      FlooredDesirability plain_fd = apply_nonpositive_policy(
+          options.nonpositive_policy, B, Eigen::VectorXd::Ones(N), lambda, positive_rows, floor);
+      if (plain_fd.floored < fd.floored) {  // else (the goal's own rows unresolved) keep it
+        fd = std::move(plain_fd);
+        result.message +=
+            (result.message.empty() ? "" : "; ") +
+            std::string("trusted range not used: its completion left rows unresolved");
+      }
+    }
     if (completion)
       for (Eigen::Index n = 0; n < N; ++n)
         if (fd.z[n] <= std::numeric_limits<double>::min()) fd.z[n] = options.z_floor;

@@ -154,7 +154,10 @@ struct GalerkinPlannerOptions {
   /// error as a share of the v range; plan time beside other jobs): ∞ (only nonpositive rows)
   /// 2.74 / 10.5 / 9.2 % in 0.46–0.61 s; 30: 1.45 / 1.39 / 1.06 %; 15: 0.66 / 0.15 / 0.13 % in
   /// 0.63–0.78 s; 8: 0.25 / 0.04 / 0.04 %. Cost: the completion's sparse LU grows from ~45 % to
-  /// ~95 % of the states.
+  /// ~95 % of the states. Where that completion leaves rows unresolved (the guess far below v
+  /// over a large region: at depth 5, 22–42 % of the re-solved rows), the nonpositive rows alone
+  /// are re-solved as well and the result with fewer unresolved rows is kept (PlanResult::message
+  /// says when that is the latter).
   double trusted_range = 15;
   /// What happens to entries of ẑ_l below z_floor (dwplan/planning/desirability_policy.hpp).
   NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;
