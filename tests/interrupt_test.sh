@@ -44,13 +44,14 @@ interrupt() {
   echo "$name: SIG$signal after ${DELAY} s: exit $rc in ${latency} ms"
 }
 
-# Saved chains for tree (2,500 states: its localized tree takes ~6 s) and solve (12,500 states:
-# the balanced rounds take ~3 s).
+# Saved chains for tree (2,500 states: its localized tree takes ~6 s) and solve (62,500 states:
+# the balanced rounds take ~5-10 s; at 12,500 states they took 3 s on a loaded machine but
+# under 1 s on an idle one, which finished before the signal).
 "$DWPLAN" chain --world fractal --depth 2 --out "$WORK/chain2" --quiet > /dev/null
-"$DWPLAN" chain --world fractal --depth 3 --out "$WORK/chain3" --quiet > /dev/null
+"$DWPLAN" chain --world fractal --depth 4 --out "$WORK/chain4" --quiet > /dev/null
 interrupt chain INT chain --world fractal --depth 5
 interrupt tree INT tree --chain "$WORK/chain2" --depth 2
 interrupt tree_term TERM tree --chain "$WORK/chain2" --depth 2
-interrupt solve INT solve --chain "$WORK/chain3" --depth 3 --balanced on
+interrupt solve INT solve --chain "$WORK/chain4" --depth 4 --balanced on
 interrupt fractal INT fractal --depth 2 --runs 10
 echo "interrupt: all runs exited in time"
