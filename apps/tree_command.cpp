@@ -42,12 +42,6 @@ struct TreeCommandOptions {
   std::vector<std::pair<CLI::Option*, TreeBasis>> basis_only;
 };
 
-int count_labels(const std::vector<int>& labels) {
-  int count = 0;
-  for (int label : labels) count = std::max(count, label + 1);
-  return count;
-}
-
 /// Localization of one level's unit-norm scaling functions against rooms and groups (paper
 /// Fig. 2), when the chain has labels.
 struct Labels {
@@ -75,8 +69,8 @@ struct Labels {
         if (tree.dim(j) <= max_dim) return j;
       return -1;
     };
-    summary["room_level"] = first_at_most(2 * count_labels(source.room));
-    summary["group_level"] = first_at_most(2 * count_labels(source.group));
+    summary["room_level"] = first_at_most(2 * label_count(source.room));
+    summary["group_level"] = first_at_most(2 * label_count(source.group));
   }
   void print_header() const {
     if (labelled()) std::cout << "  rooms in-span/conc  groups in-span/conc";
@@ -101,11 +95,11 @@ nlohmann::json orthonormal_tree(const TreeCommandOptions& o, const ChainSource& 
   tree_options.stop_dim = o.stop_dim;
   tree_options.engine = kernels::qr_engine_from_string(o.engine);
   tree_options.threads = o.common.threads;
+  const Labels labels(source);  // before the tree, as in localized_tree
   const Eigen::MatrixXd coordinates = source.chain.states;
   const DiffusionWaveletTree tree =
       DiffusionWaveletTree::build(source.chain.P, tree_options, &coordinates);
 
-  const Labels labels(source);
   nlohmann::json levels = nlohmann::json::array();
   for (const TreeLevelSummary& l : tree.summary().levels) {
     nlohmann::json level = {{"level", l.level},
@@ -167,10 +161,12 @@ nlohmann::json localized_tree(const TreeCommandOptions& o, const ChainSource& so
   tree_options.max_levels = o.max_levels;
   tree_options.stop_dim = o.stop_dim;
   tree_options.threads = o.common.threads;
+  // The labels' stationary distribution (a sparse LU of P) before the tree, so that the two are
+  // never resident together: depth 3, peak heap 732 MiB = the tree + 305 MiB of that LU.
+  const Labels labels(source);
   const Eigen::MatrixXd coordinates = source.chain.states;
   const LocalizedTree tree = LocalizedTree::build(source.chain.P, tree_options, &coordinates);
 
-  const Labels labels(source);
   nlohmann::json levels = nlohmann::json::array();
   for (const LocalizedLevelSummary& l : tree.summary().levels) {
     nlohmann::json level = {{"level", l.level},

@@ -97,8 +97,7 @@ void require_size(const detail::TreeFileReader& r, const SparseMatrixD& M, std::
 
 /// Serialization access to LocalizedTree's private members.
 struct LocalizedTreeAccess {
-  static std::string payload(const LocalizedTree& t) {
-    detail::TreeFileWriter w;
+  static void payload(const LocalizedTree& t, detail::TreeFileWriter& w) {
     w.put<std::uint8_t>(static_cast<std::uint8_t>(TreeBasis::localized));
     put_options(w, t.options_);
     const LocalizedTreeSummary& s = t.summary_;
@@ -123,7 +122,6 @@ struct LocalizedTreeAccess {
         w.put_vector(t.wavelet_indices_[j]);
       }
     }
-    return w.data();
   }
 
   static LocalizedTree from_payload(detail::TreeFileReader& r, std::uint64_t fingerprint) {
@@ -183,7 +181,9 @@ struct LocalizedTreeAccess {
 };
 
 void save_tree(const LocalizedTree& tree, const std::string& path) {
-  detail::write_tree_file(path, LocalizedTreeAccess::payload(tree), tree.chain_fingerprint());
+  detail::write_tree_file(
+      path, [&](detail::TreeFileWriter& w) { LocalizedTreeAccess::payload(tree, w); },
+      tree.chain_fingerprint());
 }
 
 LocalizedTree load_localized_tree(const std::string& path, std::uint64_t expected_fingerprint) {

@@ -5,6 +5,8 @@
 // (header, checksum, basis kind, fingerprint) around a payload.
 #include <cstdint>
 #include <cstring>
+#include <functional>
+#include <ostream>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -25,19 +27,22 @@ inline std::uint64_t fnv1a(const void* data, std::size_t size,
   return h;
 }
 
-/// Appends trivially copyable values, arrays (u64 length + elements) and CSC matrices to a byte
-/// buffer: the payload.
+/// Emits trivially copyable values, arrays (u64 length + elements) and CSC matrices: the payload.
+/// It never holds the payload (at depth 5 it is ~8 GB): it counts the bytes and their FNV-1a
+/// checksum and, when given a stream, writes them to it. write_tree_file runs the payload twice,
+/// first to count (the header holds size and checksum), then to write.
 class TreeFileWriter {
  public:
+  explicit TreeFileWriter(std::ostream* out = nullptr) : out_(out) {}
   template <class T>
   void put(const T& v) {
     static_assert(std::is_trivially_copyable_v<T>);
-    buf_.append(reinterpret_cast<const char*>(&v), sizeof(T));
+    bytes(reinterpret_cast<const char*>(&v), sizeof(T));
   }
   template <class T>
   void put_array(const T* p, std::size_t n) {
     put<std::uint64_t>(n);
-    buf_.append(reinterpret_cast<const char*>(p), n * sizeof(T));
+    bytes(reinterpret_cast<const char*>(p), n * sizeof(T));
   }
   template <class T>
   void put_vector(const std::vector<T>& v) {
@@ -46,10 +51,18 @@ class TreeFileWriter {
   void put_string(const std::string& s) { put_array(s.data(), s.size()); }
   /// rows, cols (i64), then the compressed column pointers, row indices and values.
   void put_matrix(const SparseMatrixD& A);
-  const std::string& data() const { return buf_; }
+  std::uint64_t size() const { return size_; }          ///< bytes emitted so far
+  std::uint64_t checksum() const { return checksum_; }  ///< FNV-1a of those bytes
 
  private:
-  std::string buf_;
+  void bytes(const char* p, std::size_t n) {
+    size_ += n;
+    checksum_ = fnv1a(p, n, checksum_);
+    if (out_ != nullptr && n > 0) out_->write(p, static_cast<std::streamsize>(n));
+  }
+  std::ostream* out_;
+  std::uint64_t size_ = 0;
+  std::uint64_t checksum_ = fnv1a(nullptr, 0);
 };
 
 /// Reads what TreeFileWriter wrote; every malformed or short field is an InputError naming the
@@ -100,9 +113,10 @@ class TreeFileReader {
   const char* end_;
 };
 
-/// Writes header + payload to `path` atomically (temporary file + rename). The payload's first
-/// byte must be its basis kind (tree_io.hpp's format).
-void write_tree_file(const std::string& path, const std::string& payload,
+/// Writes header + payload to `path` atomically (temporary file + rename). `payload` emits the
+/// payload into the writer it is given, the same bytes on both of its calls (counting, then
+/// writing); its first byte must be its basis kind (tree_io.hpp's format).
+void write_tree_file(const std::string& path, const std::function<void(TreeFileWriter&)>& payload,
                      std::uint64_t fingerprint);
 
 /// A tree file read and checked: magic, version (old ones: "rebuild"), size, checksum, basis

@@ -7,7 +7,6 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
-#include <iterator>
 
 #include "dwplan/error.hpp"
 #include "dwplan/io/atomic_output.hpp"
@@ -46,8 +45,13 @@ TreeBasis basis_from_code(const std::string& path, std::uint8_t code) {
 }  // namespace
 
 void TreeFileWriter::put_matrix(const SparseMatrixD& A) {
-  SparseMatrixD M = A;
-  M.makeCompressed();
+  // A stored matrix is compressed already; a copy only for one that is not.
+  SparseMatrixD copy;
+  if (!A.isCompressed()) {
+    copy = A;
+    copy.makeCompressed();
+  }
+  const SparseMatrixD& M = A.isCompressed() ? A : copy;
   put<std::int64_t>(M.rows());
   put<std::int64_t>(M.cols());
   put_array(M.outerIndexPtr(), static_cast<std::size_t>(M.cols()) + 1);
@@ -90,10 +94,12 @@ SparseMatrixD TreeFileReader::get_matrix() {
   return M;
 }
 
-void write_tree_file(const std::string& path, const std::string& payload,
+void write_tree_file(const std::string& path, const std::function<void(TreeFileWriter&)>& payload,
                      std::uint64_t fingerprint) {
-  const std::uint64_t size = payload.size();
-  const std::uint64_t checksum = fnv1a(payload.data(), payload.size());
+  TreeFileWriter counter;
+  payload(counter);
+  const std::uint64_t size = counter.size();
+  const std::uint64_t checksum = counter.checksum();
   // Hidden temporary, fsync, rename; removed on failure and on SIGINT/SIGTERM (atomic_output.hpp).
   write_file_atomically(path, [&](std::ostream& out) {
     out.write(kMagic, sizeof(kMagic));
@@ -101,7 +107,10 @@ void write_tree_file(const std::string& path, const std::string& payload,
     out.write(reinterpret_cast<const char*>(&size), sizeof(size));
     out.write(reinterpret_cast<const char*>(&fingerprint), sizeof(fingerprint));
     out.write(reinterpret_cast<const char*>(&checksum), sizeof(checksum));
-    out.write(payload.data(), static_cast<std::streamsize>(payload.size()));
+    TreeFileWriter writer(&out);
+    payload(writer);
+    DWPLAN_DEMAND(writer.size() == size && writer.checksum() == checksum,
+                  "tree file " << path << ": the payload changed between counting and writing");
   });
 }
 
@@ -109,9 +118,16 @@ TreeFileContents read_tree_file(const std::string& path, TreeBasis expected,
                                 std::uint64_t expected_fingerprint) {
   TreeFileContents file;
   {
-    std::ifstream in(path, std::ios::binary);
+    // One read of the file's size (a stream iterator moved ~100 MB/s: 16 s of a depth-4 plan).
+    std::ifstream in(path, std::ios::binary | std::ios::ate);
     DWPLAN_REQUIRE(in.good(), "tree file " << path << ": cannot open for reading");
-    file.bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    const std::streamoff length = in.tellg();
+    DWPLAN_REQUIRE(length >= 0, "tree file " << path << ": cannot determine its size");
+    file.bytes.resize(static_cast<std::size_t>(length));
+    in.seekg(0);
+    in.read(file.bytes.data(), length);
+    DWPLAN_REQUIRE(in.gcount() == length, "tree file " << path << ": read " << in.gcount() << " of "
+                                                       << length << " bytes");
   }
   const std::string& bytes = file.bytes;
   DWPLAN_REQUIRE(bytes.size() >= kHeaderSize, "tree file "
@@ -183,8 +199,7 @@ TreeLevelSummary get_level(detail::TreeFileReader& r) {
 
 /// Serialization access to the tree's private members.
 struct TreeAccess {
-  static std::string payload(const DiffusionWaveletTree& t) {
-    detail::TreeFileWriter w;
+  static void payload(const DiffusionWaveletTree& t, detail::TreeFileWriter& w) {
     w.put<std::uint8_t>(static_cast<std::uint8_t>(TreeBasis::orthonormal));
     const TreeOptions& o = t.options_;
     w.put(o.precision);
@@ -218,7 +233,6 @@ struct TreeAccess {
         w.put_array(t.pivots_[j].data(), t.pivots_[j].size());
       }
     }
-    return w.data();
   }
 
   static DiffusionWaveletTree from_payload(const std::string& path, detail::TreeFileReader& r,
@@ -314,7 +328,9 @@ TreeBasis tree_file_basis(const std::string& path) {
 }
 
 void save_tree(const DiffusionWaveletTree& tree, const std::string& path) {
-  detail::write_tree_file(path, TreeAccess::payload(tree), tree.chain_fingerprint());
+  detail::write_tree_file(
+      path, [&](detail::TreeFileWriter& w) { TreeAccess::payload(tree, w); },
+      tree.chain_fingerprint());
 }
 
 DiffusionWaveletTree load_tree(const std::string& path, std::uint64_t expected_fingerprint) {
