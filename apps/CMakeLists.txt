@@ -12,7 +12,7 @@ target_link_libraries(dwplan_apps_figures
   PRIVATE dwplan_build_flags)
 
 add_executable(dwplan_cli dwplan_main.cpp cli_common.cpp world_source.cpp chain_source.cpp
-  chain_command.cpp tree_command.cpp plan_command.cpp solve_command.cpp problem_options.cpp
+  chain_command.cpp tree_command.cpp plan_command.cpp galerkin_plan.cpp solve_command.cpp problem_options.cpp
   balanced_reference.cpp value_output.cpp task_file.cpp memory_estimate.cpp fractal_command.cpp
   fractal_model_stages.cpp fractal_reference_stage.cpp fractal_global_plan.cpp fractal_local_stage.cpp
   fractal_closed_loop.cpp fractal_figure_stage.cpp fractal_summary.cpp quadrotor_command.cpp)

@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
+#include <stdexcept>
 #include <utility>
 
+#include "cli_common.hpp"
 #include "dwplan/error.hpp"
 
 namespace dwplan::cli {
@@ -127,6 +130,22 @@ nlohmann::json balancing_json(BalanceMode mode, const FullSolution& s) {
           {"message", s.balancing.message},
           {"seconds", s.balancing.seconds},
           {"round_details", rounds}};
+}
+
+FullSolution certified_reference(BalanceMode mode, const TransitionMatrix& P, const Task& task,
+                                 int threads, const std::string& command) {
+  ExactReference reference = solve_exact_reference(P, task, threads, command);
+  EigenOptions eigen;
+  eigen.tolerance = 1e-12;  // that of solve_exact_reference
+  FullSolution solution = complete_solution(mode, reference.solver, std::move(reference.result), P,
+                                            task, eigen, /*certificate_tolerance=*/1e-10, threads);
+  if (solution.v.size() != P.rows())
+    throw std::runtime_error("the balanced reference solve produced no value: " + solution.message);
+  if (solution.status != EigenStatus::converged)
+    std::cerr << "dwplan " << command
+              << ": warning: balanced reference: " << to_string(solution.status) << ": "
+              << solution.message << "\n";
+  return solution;
 }
 
 }  // namespace dwplan::cli

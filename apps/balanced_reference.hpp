@@ -76,4 +76,11 @@ nlohmann::json to_json(const BellmanCertificate& certificate);
 /// "seconds"}, ...]}; rounds counts round 0.
 nlohmann::json balancing_json(BalanceMode mode, const FullSolution& solution);
 
+/// The certified reference of `dwplan plan`: solve_exact_reference (cli_common.hpp, residual
+/// 1e-12), then complete_solution with the certificate tolerance 1e-10. Throws
+/// std::runtime_error when it yields no value; a balanced solve that did not certify is warned
+/// about on stderr as "dwplan COMMAND: warning: …" and returned.
+FullSolution certified_reference(BalanceMode mode, const TransitionMatrix& P, const Task& task,
+                                 int threads, const std::string& command);
+
 }  // namespace dwplan::cli

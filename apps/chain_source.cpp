@@ -129,4 +129,10 @@ ChainSource load_chain_source(const ChainSourceOptions& o, int threads) {
   return source;
 }
 
+int label_count(const std::vector<int>& labels) {
+  int count = 0;
+  for (int label : labels) count = std::max(count, label + 1);
+  return count;
+}
+
 }  // namespace dwplan::cli

@@ -42,6 +42,9 @@ struct ChainSource {
   std::vector<int> room, group;  ///< per-state labels when known (fractal), else empty
 };
 
+/// The number of distinct labels of ChainSource::room or ::group (max label + 1; 0 when empty).
+int label_count(const std::vector<int>& labels);
+
 /// Builds or reads the chain (InputError on bad options and files).
 ChainSource load_chain_source(const ChainSourceOptions& options, int threads);
 

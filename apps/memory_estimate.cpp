@@ -22,21 +22,26 @@ constexpr double kKiB = 1024.0, kMiB = kKiB * 1024, kGiB = kMiB * 1024;
 // per row; the estimate before the build counts 27-28, walls not yet removed), MiB:
 //   states                     500     2,500    12,500    62,500   312,500
 //   dwplan chain                 —      14.8      20.6      46.5     183
-//   dwplan tree (localized)    37.7     206      1,009        —        —
+//   dwplan tree (localized)      —      99.5       485      2,387      —
 //   dwplan tree (orthonormal)  49.5     702         —         —        —
 //   dwplan solve (--chain)       —      21.4      61.0     241        —
 //   dwplan plan (--chain)      33.6        —         —         —        —
 //   dwplan fractal             46.4        —         —     5,120 (depth 4, fractal_config.hpp)
-// so, above the process's 13 MiB (`dwplan chain --help`: 11.7 MiB): chain ≈ 590 B per state
-// (22 B per nonzero), localized tree ≈ 80 KiB per state (3.1 KiB per nonzero of P), orthonormal
-// tree ≈ 115-160 B × n², solve ≈ 3.3 KiB per state (125 B per nonzero; the balanced full solve of
-// bench/ at 1,562,500 states, 4.8 GiB, is 3.2 KiB per state). The localized tree's figure holds
-// for its default ε = 1e-3 (a smaller ε keeps more columns per level).
-constexpr double kBase = 13 * kMiB;            // the process: OpenBLAS, TBB, CLI11, libstdc++
-constexpr double kChainPerState = 64;          // states, density, moments, the KDE's index
-constexpr double kChainPerNnz = 20;            // P (12 B) and its assembly
-constexpr double kReadPerNnz = 16;             // a saved P.mtx read back (CSR + parse buffers)
-constexpr double kLocalizedPerNnz = 3100;      // the nested bases, their operators and Gram
+// (the localized tree row since the labels' stationary LU runs before the build, not beside the
+// built tree: 206 / 1,009 / 5,148 MiB at 2,500 / 12,500 / 62,500 states before), so, above the
+// process's 13 MiB (`dwplan chain --help`: 11.7 MiB): chain ≈ 590 B per state (22 B per
+// nonzero), localized tree ≈ 38 KiB per state (1.45 KiB per nonzero of P; `dwplan fractal` holds
+// it beside the stationary LU, the reference and the local planner: 3.1 KiB), orthonormal tree ≈
+// 115-160 B × n², solve ≈ 3.3 KiB per state (125 B per nonzero; the balanced full solve of bench/
+// at 1,562,500 states, 4.8 GiB, is 3.2 KiB per state). The localized tree's figure holds for its
+// default ε = 1e-3 (a smaller ε keeps more columns per level).
+constexpr double kBase = 13 * kMiB;               // the process: OpenBLAS, TBB, CLI11, libstdc++
+constexpr double kChainPerState = 64;             // states, density, moments, the KDE's index
+constexpr double kChainPerNnz = 20;               // P (12 B) and its assembly
+constexpr double kReadPerNnz = 16;                // a saved P.mtx read back (CSR + parse buffers)
+constexpr double kLocalizedPerNnz = 1450;         // the nested bases, their operators and Gram
+constexpr double kFractalLocalizedPerNnz = 3100;  // the same within `dwplan fractal` (above)
+constexpr double kTreeFilePerNnz = 950;  // a saved localized tree read whole (1.58 GB at 62,500)
 constexpr double kOrthonormalPerState2 = 120;  // n × dim V_1 doubles + QR workspace, dim V_1 ∝ n
 constexpr double kSolvePerNnz = 125;           // UMFPACK's LU of Q P − σ I, balanced rounds' B
 constexpr double kKrylovPerState = 60 * 8;     // ~60 vectors of doubles (an Arnoldi basis)
@@ -208,12 +213,27 @@ MemoryEstimate plan_memory(const ChainShape& s, bool tree_loaded) {
           "fewer states (`dwplan solve` needs no tree)"};
 }
 
+MemoryEstimate galerkin_plan_memory(const ChainShape& s, bool reference) {
+  const double n = static_cast<double>(s.states);
+  const double chain = chain_bytes(s);
+  // Measured at 62,500 states (depth 4, with the reference): 3.85 GB; this model 4.3 GB.
+  const double tree = localized_bytes(n, s.nnz_per_row);
+  const double file = n * s.nnz_per_row * kTreeFilePerNnz;
+  const double solve = reference ? solve_bytes(n, s.nnz_per_row) : 0.0;
+  std::string detail = term("process", kBase) + " + " + term("chain", chain) + " + " +
+                       term("localized tree", tree) + " + " + term("its file read", file);
+  if (reference) detail += " + " + term("reference solve", solve);
+  return {kBase + chain + tree + file + solve, detail,
+          "--reference none (no full-resolution solve) or fewer states"};
+}
+
 MemoryEstimate fractal_memory(std::int64_t states, bool localized, bool tree_loaded) {
   const ChainShape s{states, kFractalNnzPerRow, true};
   const double n = static_cast<double>(states);
   const double chain = chain_bytes(s);
   (void)tree_loaded;  // counted as built, as in plan_memory
-  const double tree = localized ? localized_bytes(n, s.nnz_per_row) : orthonormal_bytes(n);
+  const double tree =
+      localized ? n * s.nnz_per_row * kFractalLocalizedPerNnz : orthonormal_bytes(n);
   const double solve = solve_bytes(n, s.nnz_per_row);
   const double extra = n * kFractalExtraPerState;
   return {kBase + chain + tree + solve + extra,

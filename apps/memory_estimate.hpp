@@ -72,6 +72,9 @@ MemoryEstimate tree_memory(const ChainShape& shape, bool localized);
 MemoryEstimate solve_memory(const ChainShape& shape, bool factorizes);
 /// `dwplan plan` with an orthonormal tree built (tree_loaded = false) or read from --tree.
 MemoryEstimate plan_memory(const ChainShape& shape, bool tree_loaded);
+/// `dwplan plan --tree` with a saved localized tree: the chain, the tree (counted as built, which
+/// errs on the large side), its level's operators, and with `reference` the full solve.
+MemoryEstimate galerkin_plan_memory(const ChainShape& shape, bool reference);
 /// `dwplan fractal`: `states` = 5^depth × samples per room, the fractal chain's k.
 MemoryEstimate fractal_memory(std::int64_t states, bool localized, bool tree_loaded);
 MemoryEstimate quadrotor_memory();

@@ -4,7 +4,8 @@
 // Writes the reference's DIR/v.csv, DIR/log_z.csv and DIR/z.csv (the rule of value_output.hpp),
 // DIR/q.csv, DIR/v_hat_<j>.csv per written level, DIR/v_hat_refined.csv with --stationary-share,
 // and DIR/summary.json (last), which holds the log-form Bellman certificate of the reference and of
-// every written v̂ level.
+// every written v̂ level. With a localized tree (--tree from `dwplan tree`) the Galerkin pencil
+// planner solves one level instead, with the reference optional (galerkin_plan.hpp).
 #include <cfloat>
 #include <iomanip>
 #include <iostream>
@@ -23,6 +24,7 @@
 #include "dwplan/planning/planning_metrics.hpp"
 #include "dwplan/tree/diffusion_wavelet_tree.hpp"
 #include "dwplan/tree/tree_io.hpp"
+#include "galerkin_plan.hpp"
 #include "problem_options.hpp"
 #include "value_output.hpp"
 
@@ -39,9 +41,35 @@ struct PlanCommandOptions {
   PlannerOptions planner;
   std::string level_solver = "power";
   std::string nonpositive_policy = "bellman_completion";
-  std::vector<int> write_levels;  ///< empty = every solved level
-  double stationary_share = 0;    ///< > 0: also the stationary refinement of the level-l plan
+  std::vector<int> write_levels;        ///< empty = every solved level
+  double stationary_share = 0;          ///< > 0: also the stationary refinement of the level-l plan
+  std::string reference = "exact";      ///< "exact" or "none" (localized tree only)
+  CLI::Option* level_option = nullptr;  ///< whether --level was given
+  CLI::Option* solver_option = nullptr;
 };
+
+// `--tree` with a localized tree: the Galerkin planner (galerkin_plan.hpp).
+void run_localized_plan(const PlanCommandOptions& o) {
+  DWPLAN_REQUIRE(o.stationary_share == 0, "--stationary-share needs an orthonormal tree (--tree "
+                                              << o.tree_file << " holds a localized one)");
+  DWPLAN_REQUIRE(o.solver_option->count() == 0,
+                 "--solver applies to the orthonormal tree's levels; the localized tree's "
+                 "Galerkin pencils pick their solver per level (--tree "
+                     << o.tree_file << " holds a localized tree)");
+  GalerkinPlanRequest r;
+  r.common = o.common;
+  r.problem = o.problem;
+  r.tree_file = o.tree_file;
+  r.balance = parse_balance_mode(o.balanced);
+  r.reference = o.reference == "exact";
+  r.level = o.level_option->count() > 0 ? o.planner.level : -1;
+  r.coarsest = o.planner.coarsest;
+  r.tolerance = o.planner.tolerance;
+  r.dense_max_size = o.planner.dense_max_size;
+  r.nonpositive_policy = parse_nonpositive_policy(o.nonpositive_policy.c_str());
+  r.write_levels = o.write_levels;
+  run_galerkin_plan(r);
+}
 
 // Beyond the paper (LocalPlanOptions::stationary_share, dwplan/local/local_planner.hpp): the
 // level-l plan re-solved at full resolution on the states where its optimal chain settles, in one
@@ -93,13 +121,11 @@ Eigen::VectorXd reference_desirability(const FullSolution& s) {
 
 void run_plan(PlanCommandOptions o) {
   const BalanceMode balance_mode = parse_balance_mode(o.balanced);
-  // Checked before any work: planning on the localized tree is the next issue's (issue 13).
-  if (!o.tree_file.empty())
-    DWPLAN_REQUIRE(tree_file_basis(o.tree_file) == TreeBasis::orthonormal,
-                   "--tree " << o.tree_file
-                             << " holds a localized tree; the global planner needs the "
-                                "orthonormal tree for now (build it with `dwplan tree --basis "
-                                "orthonormal`)");
+  if (!o.tree_file.empty() && tree_file_basis(o.tree_file) == TreeBasis::localized)
+    return run_localized_plan(o);
+  DWPLAN_REQUIRE(o.reference == "exact",
+                 "--reference none needs a localized tree (--tree FILE from `dwplan tree`): the "
+                 "orthonormal plan reports every level against the exact solution");
   MemoryGuard guard("dwplan plan", o.common.max_memory);
   ChainSourceOptions source_options = o.problem.source;
   source_options.memory_check = [&](const ChainShape& shape) {
@@ -114,18 +140,9 @@ void run_plan(PlanCommandOptions o) {
 
   // The exact baseline (shift-invert, with fallbacks; see cli_common.hpp), balanced when needed.
   const Eigen::VectorXd q_weights = task.weights();
-  ExactReference reference = solve_exact_reference(P, task, o.common.threads, "plan");
-  const PerronSolver exact_solver = reference.solver;
-  EigenOptions reference_options;
-  reference_options.tolerance = 1e-12;  // that of solve_exact_reference
   const FullSolution solution =
-      complete_solution(balance_mode, exact_solver, std::move(reference.result), P, task,
-                        reference_options, /*certificate_tolerance=*/1e-10, o.common.threads);
-  if (solution.v.size() != P.rows())
-    throw std::runtime_error("the balanced reference solve produced no value: " + solution.message);
-  if (solution.status != EigenStatus::converged)
-    std::cerr << "dwplan plan: warning: balanced reference: " << to_string(solution.status) << ": "
-              << solution.message << "\n";
+      certified_reference(balance_mode, P, task, o.common.threads, "plan");
+  const PerronSolver exact_solver = solution.plain_solver;
   const EigenResult& exact = solution.plain;
   const double exact_lambda = solution.lambda;
   const Eigen::VectorXd exact_z = reference_desirability(solution);
@@ -248,21 +265,38 @@ void add_plan_command(CLI::App& app) {
   add_common_options(*command, options->common);
   add_problem_options(*command, options->problem);
   command->add_option("--tree", options->tree_file,
-                      "A saved orthonormal tree (dwplan tree --basis orthonormal) of this chain");
+                      "A saved tree of this chain: localized (`dwplan tree`, planned by the "
+                      "Galerkin pencil planner at one level) or orthonormal (`--basis "
+                      "orthonormal`, the sweep over every level); none = build an orthonormal "
+                      "tree");
+  command
+      ->add_option("--reference", options->reference,
+                   "exact: also solve at full resolution and report the plan's error; none: the "
+                   "plan alone (localized tree only)")
+      ->check(CLI::IsMember({"exact", "none"}))
+      ->capture_default_str();
   add_balanced_option(*command, options->balanced);
   command->add_option("--eps", options->tree.precision, "Tree QR precision epsilon")
       ->capture_default_str();
   command->add_option("--engine", options->engine, "Tree QR engine: gram-schmidt or spqr")
       ->check(CLI::IsMember({"gram-schmidt", "spqr"}))
       ->capture_default_str();
-  command->add_option("--level", options->planner.level, "Output level l")->capture_default_str();
+  options->level_option =
+      command
+          ->add_option("--level", options->planner.level,
+                       "Output level l (localized tree: default the room level, see "
+                       "apps/galerkin_plan.hpp)")
+          ->capture_default_str();
   command
       ->add_option("--coarsest", options->planner.coarsest,
                    "Coarsest level J solved (-1 = the tree's)")
       ->capture_default_str();
-  command->add_option("--solver", options->level_solver, "Level solver: power or arnoldi")
-      ->check(CLI::IsMember({"power", "arnoldi"}))
-      ->capture_default_str();
+  options->solver_option =
+      command
+          ->add_option("--solver", options->level_solver,
+                       "Level solver of the orthonormal tree: power or arnoldi")
+          ->check(CLI::IsMember({"power", "arnoldi"}))
+          ->capture_default_str();
   command->add_option("--tolerance", options->planner.tolerance, "Residual tolerance per level")
       ->capture_default_str();
   command

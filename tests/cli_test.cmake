@@ -80,15 +80,59 @@ expect_contains("${err}" "--engine applies to --basis orthonormal only" "tree --
 if(EXISTS ${WORK}/bad_tree)
   message(FATAL_ERROR "a refused tree run created its output directory")
 endif()
-# The global planner needs the orthonormal tree for now: a localized tree file is refused by
-# name (exit 2, nothing written), by `plan` and by `fractal --tree`.
-run_dwplan(2 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60
+# `plan` on the saved localized tree: the Galerkin planner at the room level (the tree's own
+# room_level), against the certified reference; its error as a share of the v range is small
+# (measured 8.8 % on this 300-state chain; a constant v_hat errs by 36 %) and its log-form Bellman
+# certificate finite. Without the reference (--reference none) the same
+# plan (the reference was plain, so auto did not balance; --balanced off here) gives the same
+# v_hat bits and no reference files; with auto and no reference the plan is balanced.
+run_dwplan(0 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60
            --tree ${WORK}/tree_localized/tree.dwt --out ${WORK}/plan_localized)
-expect_contains("${err}" "holds a localized tree" "plan with a localized tree")
-expect_contains("${err}" "dwplan tree --basis orthonormal" "plan with a localized tree")
-if(EXISTS ${WORK}/plan_localized)
-  message(FATAL_ERROR "plan with a localized tree created its output directory")
+set(v_hat_room v_hat_${localized_room_level}.csv)
+expect_files(${WORK}/plan_localized v.csv q.csv ${v_hat_room} summary.json)
+expect_contains("${out}" "plan (localized tree)" "plan with a localized tree")
+file(READ ${WORK}/plan_localized/summary.json galerkin_summary)
+string(JSON g_basis GET "${galerkin_summary}" tree_basis)
+string(JSON g_level GET "${galerkin_summary}" plan level)
+string(JSON g_status GET "${galerkin_summary}" plan status)
+string(JSON g_share GET "${galerkin_summary}" plan rms_v_error_share)
+string(JSON g_lambda_error GET "${galerkin_summary}" plan lambda_error)
+string(JSON g_cert GET "${galerkin_summary}" plan certificate max_abs)
+string(JSON g_balanced GET "${galerkin_summary}" plan balanced)
+string(JSON g_exact_status GET "${galerkin_summary}" exact status)
+if(NOT g_basis STREQUAL "localized" OR NOT g_level EQUAL localized_room_level
+   OR NOT g_status STREQUAL "converged" OR NOT g_exact_status STREQUAL "converged"
+   OR NOT g_share LESS 0.15 OR g_share LESS 0 OR NOT g_lambda_error LESS 1e-2
+   OR NOT g_cert LESS 10 OR NOT g_balanced STREQUAL "OFF")
+  message(FATAL_ERROR "plan (localized): basis ${g_basis}, level ${g_level} (room level "
+                      "${localized_room_level}), status ${g_status} / exact ${g_exact_status}, "
+                      "RMS v error share ${g_share}, lambda error ${g_lambda_error}, certificate "
+                      "${g_cert}, balanced ${g_balanced}")
 endif()
+run_dwplan(0 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60
+           --tree ${WORK}/tree_localized/tree.dwt --reference none --balanced off
+           --out ${WORK}/plan_localized_alone)
+expect_files(${WORK}/plan_localized_alone q.csv ${v_hat_room} summary.json)
+if(EXISTS ${WORK}/plan_localized_alone/v.csv)
+  message(FATAL_ERROR "plan --reference none wrote the reference's v.csv")
+endif()
+file(READ ${WORK}/plan_localized/${v_hat_room} v_hat_with_reference)
+file(READ ${WORK}/plan_localized_alone/${v_hat_room} v_hat_alone)
+if(NOT v_hat_with_reference STREQUAL v_hat_alone)
+  message(FATAL_ERROR "plan --reference none changed the plan's ${v_hat_room}")
+endif()
+run_dwplan(0 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60 --quiet
+           --tree ${WORK}/tree_localized/tree.dwt --reference none
+           --out ${WORK}/plan_localized_balanced)
+file(READ ${WORK}/plan_localized_balanced/summary.json balanced_alone_summary)
+string(JSON g_balanced_alone GET "${balanced_alone_summary}" plan balanced)
+string(JSON g_exact_alone TYPE "${balanced_alone_summary}" exact)
+if(NOT g_balanced_alone STREQUAL "ON" OR NOT g_exact_alone STREQUAL "NULL")
+  message(FATAL_ERROR "plan --reference none: balanced ${g_balanced_alone} (expected ON with "
+                      "--balanced auto), exact ${g_exact_alone} (expected null)")
+endif()
+# `fractal --tree` at depth 1 runs the orthonormal tree (depths <= 2): a localized tree file is
+# refused by name, and no summary is left.
 run_dwplan(2 out err fractal --depth 1 --runs 2 --quiet --tree ${WORK}/tree_localized/tree.dwt
            --out ${WORK}/fractal_localized)
 expect_contains("${err}" "holds a localized tree" "fractal --tree with a localized tree")
