@@ -94,6 +94,21 @@ class TreeFileReader {
     p_ += n * sizeof(T);
     return v;
   }
+  /// An array's elements left in place: its length n (exactly `expected` unless SIZE_MAX) and a
+  /// pointer to its n · sizeof(T) bytes (unaligned: copy them out with memcpy).
+  template <class T>
+  const char* get_raw(std::size_t expected, std::size_t& n) {
+    const auto length = get<std::uint64_t>();
+    DWPLAN_REQUIRE(expected == SIZE_MAX || length == expected,
+                   "tree file " << path_ << ": malformed array of " << length
+                                << " entries, expected " << expected);
+    DWPLAN_REQUIRE(length <= static_cast<std::uint64_t>(end_ - p_) / sizeof(T),
+                   "tree file " << path_ << ": malformed array length " << length);
+    n = static_cast<std::size_t>(length);
+    const char* at = p_;
+    p_ += n * sizeof(T);
+    return at;
+  }
   std::string get_string() {
     const std::vector<char> c = get_array<char>();
     return std::string(c.begin(), c.end());
@@ -119,11 +134,30 @@ class TreeFileReader {
 void write_tree_file(const std::string& path, const std::function<void(TreeFileWriter&)>& payload,
                      std::uint64_t fingerprint);
 
+/// A file mapped read-only (mmap): its bytes are the page cache's, neither copied nor zeroed
+/// (a depth-4 tree file is 1.58 GB). Move-only; unmapped on destruction.
+class MappedFile {
+ public:
+  /// InputError naming `path` when it cannot be opened, is not a regular file, or cannot be
+  /// mapped. An empty file maps to size() == 0.
+  explicit MappedFile(const std::string& path);
+  MappedFile(MappedFile&& other) noexcept;
+  MappedFile& operator=(MappedFile&&) = delete;
+  MappedFile(const MappedFile&) = delete;
+  ~MappedFile();
+  const char* data() const { return data_; }
+  std::size_t size() const { return size_; }
+
+ private:
+  const char* data_ = nullptr;
+  std::size_t size_ = 0;
+};
+
 /// A tree file read and checked: magic, version (old ones: "rebuild"), size, checksum, basis
 /// kind = `expected` (else an InputError naming the kind it holds and the `dwplan tree --basis`
 /// option that builds the expected one), then the fingerprint (if expected_fingerprint ≠ 0).
 struct TreeFileContents {
-  std::string bytes;              ///< the whole file
+  MappedFile bytes;               ///< the whole file
   std::size_t payload_begin = 0;  ///< first byte after the basis kind
   std::uint64_t fingerprint = 0;
   TreeFileReader reader(const std::string& path) const {

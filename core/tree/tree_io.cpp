@@ -3,9 +3,15 @@
 // payload. The localized tree's payload: localized_tree_io.cpp.
 #include "dwplan/tree/tree_io.hpp"
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+
+#include <cerrno>
 #include <fstream>
 
 #include "dwplan/error.hpp"
@@ -64,34 +70,76 @@ SparseMatrixD TreeFileReader::get_matrix() {
   const auto cols = get<std::int64_t>();
   DWPLAN_REQUIRE(rows >= 0 && cols >= 0 && rows < (1ll << 31) && cols < (1ll << 31),
                  "tree file " << path_ << ": malformed matrix size " << rows << " x " << cols);
-  const auto outer = get_array<int>(static_cast<std::size_t>(cols) + 1);
-  const auto inner = get_array<int>();
-  const auto values = get_array<double>(inner.size());
-  DWPLAN_REQUIRE(outer.front() == 0 && outer.back() == static_cast<int>(inner.size()),
+  // Copied once, straight into the matrix's compressed storage, then checked there.
+  std::size_t n_outer = 0, nnz = 0, n_values = 0;
+  const char* outer_bytes = get_raw<int>(static_cast<std::size_t>(cols) + 1, n_outer);
+  const char* inner_bytes = get_raw<int>(SIZE_MAX, nnz);
+  const char* value_bytes = get_raw<double>(nnz, n_values);
+  SparseMatrixD M(rows, cols);
+  M.resizeNonZeros(static_cast<Eigen::Index>(nnz));
+  std::memcpy(M.outerIndexPtr(), outer_bytes, n_outer * sizeof(int));
+  if (nnz > 0) {
+    std::memcpy(M.innerIndexPtr(), inner_bytes, nnz * sizeof(int));
+    std::memcpy(M.valuePtr(), value_bytes, nnz * sizeof(double));
+  }
+  const int* outer = M.outerIndexPtr();
+  const int* inner = M.innerIndexPtr();
+  const double* values = M.valuePtr();
+  DWPLAN_REQUIRE(outer[0] == 0 && outer[cols] == static_cast<int>(nnz),
                  "tree file " << path_ << ": malformed matrix column pointers");
   for (std::int64_t c = 0; c < cols; ++c)
     DWPLAN_REQUIRE(outer[c] <= outer[c + 1],
                    "tree file " << path_ << ": malformed matrix column pointers");
-  for (int i : inner)
-    DWPLAN_REQUIRE(i >= 0 && i < rows, "tree file " << path_ << ": row index " << i
-                                                    << " out of range [0, " << rows << ")");
+  for (std::size_t t = 0; t < nnz; ++t)
+    DWPLAN_REQUIRE(inner[t] >= 0 && inner[t] < rows, "tree file "
+                                                         << path_ << ": row index " << inner[t]
+                                                         << " out of range [0, " << rows << ")");
   // dwplan never writes NaN or Inf; one in a file (crafted, or a checksum collision) would reach
   // the planners' products and exponentials, and from there a written plan.
-  for (std::size_t k = 0; k < values.size(); ++k)
+  for (std::size_t k = 0; k < nnz; ++k)
     DWPLAN_REQUIRE(std::isfinite(values[k]), "tree file " << path_ << ": non-finite value "
                                                           << values[k] << " in a stored matrix");
-  SparseMatrixD M(rows, cols);
-  M.reserve(static_cast<Eigen::Index>(inner.size()));
-  for (std::int64_t c = 0; c < cols; ++c) {
-    M.startVec(c);
-    for (int t = outer[c]; t < outer[c + 1]; ++t) {
-      DWPLAN_REQUIRE(t == outer[c] || inner[t] > inner[t - 1],
+  for (std::int64_t c = 0; c < cols; ++c)
+    for (int t = outer[c] + 1; t < outer[c + 1]; ++t)
+      DWPLAN_REQUIRE(inner[t] > inner[t - 1],
                      "tree file " << path_ << ": unsorted row indices in column " << c);
-      M.insertBack(inner[t], c) = values[t];
-    }
-  }
-  M.finalize();
   return M;
+}
+
+MappedFile::MappedFile(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  DWPLAN_REQUIRE(fd >= 0, "tree file " << path << ": cannot open for reading ("
+                                       << std::strerror(errno) << ")");
+  struct stat st {};
+  const bool stat_ok = ::fstat(fd, &st) == 0;
+  const int stat_errno = errno;
+  if (!stat_ok || !S_ISREG(st.st_mode)) {
+    ::close(fd);
+    DWPLAN_REQUIRE(stat_ok,
+                   "tree file " << path << ": cannot stat (" << std::strerror(stat_errno) << ")");
+    DWPLAN_REQUIRE(false, "tree file " << path << ": not a regular file");
+  }
+  size_ = static_cast<std::size_t>(st.st_size);
+  if (size_ > 0) {
+    void* p = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
+    const int map_errno = errno;
+    ::close(fd);
+    DWPLAN_REQUIRE(p != MAP_FAILED, "tree file " << path << ": cannot map " << size_ << " bytes ("
+                                                 << std::strerror(map_errno) << ")");
+    ::madvise(p, size_, MADV_SEQUENTIAL);  // read once, front to back
+    data_ = static_cast<const char*>(p);
+  } else {
+    ::close(fd);
+  }
+}
+
+MappedFile::MappedFile(MappedFile&& other) noexcept : data_(other.data_), size_(other.size_) {
+  other.data_ = nullptr;
+  other.size_ = 0;
+}
+
+MappedFile::~MappedFile() {
+  if (data_ != nullptr) ::munmap(const_cast<char*>(data_), size_);
 }
 
 void write_tree_file(const std::string& path, const std::function<void(TreeFileWriter&)>& payload,
@@ -116,20 +164,8 @@ void write_tree_file(const std::string& path, const std::function<void(TreeFileW
 
 TreeFileContents read_tree_file(const std::string& path, TreeBasis expected,
                                 std::uint64_t expected_fingerprint) {
-  TreeFileContents file;
-  {
-    // One read of the file's size (a stream iterator moved ~100 MB/s: 16 s of a depth-4 plan).
-    std::ifstream in(path, std::ios::binary | std::ios::ate);
-    DWPLAN_REQUIRE(in.good(), "tree file " << path << ": cannot open for reading");
-    const std::streamoff length = in.tellg();
-    DWPLAN_REQUIRE(length >= 0, "tree file " << path << ": cannot determine its size");
-    file.bytes.resize(static_cast<std::size_t>(length));
-    in.seekg(0);
-    in.read(file.bytes.data(), length);
-    DWPLAN_REQUIRE(in.gcount() == length, "tree file " << path << ": read " << in.gcount() << " of "
-                                                       << length << " bytes");
-  }
-  const std::string& bytes = file.bytes;
+  TreeFileContents file{MappedFile(path)};
+  const MappedFile& bytes = file.bytes;
   DWPLAN_REQUIRE(bytes.size() >= kHeaderSize, "tree file "
                                                   << path << ": truncated (" << bytes.size()
                                                   << " bytes, header needs " << kHeaderSize << ")");
@@ -148,7 +184,8 @@ TreeFileContents read_tree_file(const std::string& path, TreeBasis expected,
   DWPLAN_REQUIRE(actual == checksum, "tree file " << path << ": corrupted (checksum " << std::hex
                                                   << actual << " != stored " << checksum << ")");
   DWPLAN_REQUIRE(size >= 1, "tree file " << path << ": malformed payload (no basis kind)");
-  const TreeBasis held = basis_from_code(path, static_cast<std::uint8_t>(bytes[kHeaderSize]));
+  const TreeBasis held =
+      basis_from_code(path, static_cast<std::uint8_t>(bytes.data()[kHeaderSize]));
   DWPLAN_REQUIRE(
       held == expected, "tree file "
                             << path << " holds " << (held == TreeBasis::orthonormal ? "an " : "a ")
