@@ -26,6 +26,13 @@
 // range), and for the fractal world's goal task route_rms_v_error(_share) over the rooms on the
 // way from the start to the goal}, "levels" (per solved level: method, λ̂_j, pencil residual,
 // iterations, seconds), "exact" (the reference, or null), "memory", "wall_seconds".
+//
+// --tasks FILE... plans several tasks on one loaded tree and one set of level products (the tree
+// load and the products are paid once: 4.4 s and 0.2 s at depth 4, against 0.6–0.85 s per plan).
+// Every task file is read and checked before the tree is loaded. Task k (1, 2, … in the order
+// given) writes the files above into DIR/task_<k>/, with its own summary.json; DIR/summary.json,
+// written last, lists them ("tasks": each task's "plan" entry and its "dir") with the shared
+// "tree_load_seconds", "operators_seconds", and "plan_seconds_total" / "plan_seconds_mean".
 #include <string>
 #include <vector>
 
@@ -39,7 +46,8 @@ namespace dwplan::cli {
 struct GalerkinPlanRequest {
   CommonOptions common;
   ProblemOptions problem;
-  std::string tree_file;  ///< a saved localized tree of this chain
+  std::string tree_file;                ///< a saved localized tree of this chain
+  std::vector<std::string> task_files;  ///< --tasks: several tasks on one tree (empty: one task)
   BalanceMode balance = BalanceMode::automatic;
   bool reference = true;  ///< --reference exact (true) or none
   int level = -1;         ///< −1 = the rule of the header

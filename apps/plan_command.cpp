@@ -44,6 +44,7 @@ struct PlanCommandOptions {
   std::vector<int> write_levels;        ///< empty = every solved level
   double stationary_share = 0;          ///< > 0: also the stationary refinement of the level-l plan
   std::string reference = "exact";      ///< "exact" or "none" (localized tree only)
+  std::vector<std::string> task_files;  ///< --tasks (localized tree only)
   CLI::Option* level_option = nullptr;  ///< whether --level was given
   CLI::Option* solver_option = nullptr;
 };
@@ -60,6 +61,7 @@ void run_localized_plan(const PlanCommandOptions& o) {
   r.common = o.common;
   r.problem = o.problem;
   r.tree_file = o.tree_file;
+  r.task_files = o.task_files;
   r.balance = parse_balance_mode(o.balanced);
   r.reference = o.reference == "exact";
   r.level = o.level_option->count() > 0 ? o.planner.level : -1;
@@ -123,6 +125,12 @@ void run_plan(PlanCommandOptions o) {
   const BalanceMode balance_mode = parse_balance_mode(o.balanced);
   if (!o.tree_file.empty() && tree_file_basis(o.tree_file) == TreeBasis::localized)
     return run_localized_plan(o);
+  DWPLAN_REQUIRE(
+      o.task_files.empty(),
+      "--tasks needs a localized tree (--tree FILE from `dwplan tree`): "
+          << (o.tree_file.empty() ? std::string("no --tree was given")
+                                  : "--tree " + o.tree_file + " holds an orthonormal one")
+          << "; plan one task at a time with --task FILE");
   DWPLAN_REQUIRE(o.reference == "exact",
                  "--reference none needs a localized tree (--tree FILE from `dwplan tree`): the "
                  "orthonormal plan reports every level against the exact solution");
@@ -275,6 +283,11 @@ void add_plan_command(CLI::App& app) {
                    "plan alone (localized tree only)")
       ->check(CLI::IsMember({"exact", "none"}))
       ->capture_default_str();
+  command
+      ->add_option("--tasks", options->task_files,
+                   "Several task files planned on one loaded tree (localized tree only): task k "
+                   "writes DIR/task_<k>/, DIR/summary.json lists them")
+      ->expected(1, -1);
   add_balanced_option(*command, options->balanced);
   command->add_option("--eps", options->tree.precision, "Tree QR precision epsilon")
       ->capture_default_str();

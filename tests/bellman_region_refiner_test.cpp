@@ -64,7 +64,9 @@ TEST(BellmanRegionRefiner, TheRegionGrowsFromThePassiveSupportNearestFirst) {
   int count = 0;
   for (int k = 0; k < 300; ++k) {
     count += F[k];
-    if (F[k]) EXPECT_LE(std::abs(k - 10.5), 8.0) << "state " << k << " is too far";
+    if (F[k]) {
+      EXPECT_LE(std::abs(k - 10.5), 8.0) << "state " << k << " is too far";
+    }
   }
   EXPECT_EQ(count, 15);
   EXPECT_TRUE(F[10] && F[11]);

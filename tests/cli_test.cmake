@@ -131,6 +131,44 @@ if(NOT g_balanced_alone STREQUAL "ON" OR NOT g_exact_alone STREQUAL "NULL")
   message(FATAL_ERROR "plan --reference none: balanced ${g_balanced_alone} (expected ON with "
                       "--balanced auto), exact ${g_exact_alone} (expected null)")
 endif()
+# `plan --tasks A B` on one loaded tree: DIR/task_1 and DIR/task_2 hold the same v_hat bits as
+# planning each task alone (nothing of one task leaks into the next), and DIR/summary.json lists
+# both with their directories and the shared tree load.
+file(WRITE ${WORK}/task_centre.json "{\"regions\": [{\"type\": \"disk\", \"center\": [1.5, 1.5], \"radius\": 0.3, \"cost\": 0}], \"default_cost\": 1}")
+file(WRITE ${WORK}/task_right.json "{\"regions\": [{\"type\": \"disk\", \"center\": [2.55, 1.45], \"radius\": 0.3, \"cost\": 0}], \"default_cost\": 2}")
+run_dwplan(0 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60
+           --tree ${WORK}/tree_localized/tree.dwt --reference none --balanced on
+           --tasks ${WORK}/task_centre.json ${WORK}/task_right.json --out ${WORK}/plan_tasks)
+expect_contains("${out}" "2 tasks on one tree" "plan --tasks")
+expect_files(${WORK}/plan_tasks summary.json)
+file(READ ${WORK}/plan_tasks/summary.json tasks_summary)
+string(JSON tasks_count LENGTH "${tasks_summary}" tasks)
+string(JSON tasks_dir_2 GET "${tasks_summary}" tasks 1 dir)
+string(JSON tasks_file_2 GET "${tasks_summary}" tasks 1 task)
+string(JSON tasks_load GET "${tasks_summary}" tree_load_seconds)
+if(NOT tasks_count EQUAL 2 OR NOT tasks_dir_2 STREQUAL "task_2"
+   OR NOT tasks_file_2 STREQUAL "${WORK}/task_right.json" OR tasks_load LESS 0)
+  message(FATAL_ERROR "plan --tasks summary: ${tasks_count} tasks, second in ${tasks_dir_2} "
+                      "from ${tasks_file_2}, tree load ${tasks_load} s")
+endif()
+set(k 0)
+foreach(name task_centre task_right)
+  math(EXPR k "${k} + 1")
+  expect_files(${WORK}/plan_tasks/task_${k} q.csv ${v_hat_room} summary.json)
+  run_dwplan(0 out err plan --chain ${WORK}/small --depth 1 --samples-per-room 60 --quiet
+             --tree ${WORK}/tree_localized/tree.dwt --reference none --balanced on
+             --task ${WORK}/${name}.json --out ${WORK}/plan_${name})
+  file(READ ${WORK}/plan_tasks/task_${k}/${v_hat_room} v_hat_of_tasks)
+  file(READ ${WORK}/plan_${name}/${v_hat_room} v_hat_of_one)
+  if(NOT v_hat_of_tasks STREQUAL v_hat_of_one)
+    message(FATAL_ERROR "plan --tasks: task ${k} (${name}) differs from planning it alone")
+  endif()
+endforeach()
+file(READ ${WORK}/plan_tasks/task_1/${v_hat_room} v_hat_centre)
+file(READ ${WORK}/plan_tasks/task_2/${v_hat_room} v_hat_right)
+if(v_hat_centre STREQUAL v_hat_right)
+  message(FATAL_ERROR "plan --tasks: the two tasks' plans are identical")
+endif()
 # `fractal --tree` at depth 1 runs the orthonormal tree (depths <= 2): a localized tree file is
 # refused by name, and no summary is left.
 run_dwplan(2 out err fractal --depth 1 --runs 2 --quiet --tree ${WORK}/tree_localized/tree.dwt

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <vector>
 
@@ -73,6 +74,37 @@ Eigen::MatrixXd leading_invariant_subspace(const TransitionMatrix& P, int m) {
   const Eigen::MatrixXd psi = s.asDiagonal() * eigs.eigenvectors();
   const Eigen::HouseholderQR<Eigen::MatrixXd> qr(psi);
   return qr.householderQ() * Eigen::MatrixXd::Identity(psi.rows(), m);
+}
+
+// πP = π on a random irreducible 200-state chain (5 nonzeros per row plus a ring, rows summing
+// to 1), against 20,000 steps of the power iteration π ← πP from the uniform start, and with a
+// state-0 row (the equation the solve replaces) far from uniform.
+TEST(Localization, StationaryDistributionMatchesThePowerIteration) {
+  const int n = 200;
+  std::vector<Eigen::Triplet<double>> t;
+  std::uint32_t seed = 12345;
+  const auto next = [&] {
+    seed = seed * 1664525u + 1013904223u;
+    return (seed >> 8) / 16777216.0;
+  };
+  for (int i = 0; i < n; ++i) {
+    std::vector<double> w(n, 0.0);
+    w[(i + 1) % n] += 1.0;  // the ring keeps it irreducible
+    for (int k = 0; k < 5; ++k) w[static_cast<int>(next() * n) % n] += next() * (i == 0 ? 9 : 1);
+    double sum = 0;
+    for (double x : w) sum += x;
+    for (int j = 0; j < n; ++j)
+      if (w[j] > 0) t.emplace_back(i, j, w[j] / sum);
+  }
+  TransitionMatrix P(n, n);
+  P.setFromTriplets(t.begin(), t.end());
+  const Eigen::VectorXd pi = stationary_distribution(P);
+  Eigen::RowVectorXd power = Eigen::RowVectorXd::Constant(n, 1.0 / n);
+  for (int k = 0; k < 20000; ++k) power = power * P;
+  EXPECT_NEAR(pi.sum(), 1.0, 1e-12);
+  EXPECT_GE(pi.minCoeff(), 0.0);
+  EXPECT_LT((pi.transpose() * P - pi.transpose()).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_LT((pi.transpose() - power).cwiseAbs().maxCoeff(), 1e-10);
 }
 
 // The paper's task (5 groups × 5 rooms, 100 samples per room, h = 0.01, σ = 1, ε = 1e-6).

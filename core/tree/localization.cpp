@@ -62,14 +62,14 @@ Eigen::VectorXd stationary_distribution(const TransitionMatrix& P) {
   const Eigen::Index N = P.rows();
   DWPLAN_REQUIRE(N == P.cols() && N > 0,
                  "stationary_distribution: P is " << P.rows() << " x " << P.cols());
-  // (I − Pᵀ)π = 0, with equation 0 replaced by Σπ = 1.
+  // (I − Pᵀ)π = 0 with equation 0 replaced by π_0 = 1, then π / Σπ. (Replacing it by Σπ = 1, a
+  // dense row, made the LU fill in: 305 MiB at 12,500 states, ~12 GB at 312,500.)
   std::vector<Eigen::Triplet<double>> trip;
-  trip.reserve(P.nonZeros() + 2 * N);
+  trip.reserve(P.nonZeros() + N);
   for (Eigen::Index i = 0; i < N; ++i) {
     for (TransitionMatrix::InnerIterator it(P, i); it; ++it)  // P(i, k) → (Pᵀ)(k, i)
       if (it.index() != 0) trip.emplace_back(it.index(), i, -it.value());
-    if (i != 0) trip.emplace_back(i, i, 1.0);
-    trip.emplace_back(0, i, 1.0);
+    trip.emplace_back(i, i, 1.0);
   }
   SparseMatrixD A(N, N);
   A.setFromTriplets(trip.begin(), trip.end());
@@ -80,9 +80,12 @@ Eigen::VectorXd stationary_distribution(const TransitionMatrix& P) {
   Eigen::VectorXd rhs = Eigen::VectorXd::Zero(N);
   rhs[0] = 1;
   Eigen::VectorXd pi = lu.solve(rhs);
-  DWPLAN_REQUIRE(
-      pi.allFinite() && pi.minCoeff() >= -1e-10,
-      "stationary_distribution: solve gave min entry " << pi.minCoeff() << " (chain reducible?)");
+  const double mass = pi.sum();
+  DWPLAN_REQUIRE(pi.allFinite() && mass > 0, "stationary_distribution: solve gave total mass "
+                                                 << mass << " (chain reducible?)");
+  pi /= mass;
+  DWPLAN_REQUIRE(pi.minCoeff() >= -1e-10, "stationary_distribution: solve gave min entry "
+                                              << pi.minCoeff() << " (chain reducible?)");
   pi = pi.cwiseMax(0.0);
   return pi / pi.sum();
 }

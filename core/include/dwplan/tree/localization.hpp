@@ -31,8 +31,8 @@ LocalizationReport localization(const SparseMatrixD& Phi, const std::vector<int>
                                 const Eigen::VectorXd& stationary);
 
 /// Stationary distribution π of a row-stochastic P (πP = π, Σπ = 1), by a sparse LU solve of
-/// (I − Pᵀ)π = 0 with the normalization replacing one equation. Requires an irreducible chain
-/// (InputError if the solve fails or yields negative mass beyond 1e-10).
+/// (I − Pᵀ)π = 0 with π_0 = 1 replacing one equation, then normalized. Requires an irreducible
+/// chain (InputError if the solve fails or yields negative mass beyond 1e-10).
 Eigen::VectorXd stationary_distribution(const TransitionMatrix& P);
 
 /// The first level j with dim(j) ≤ max_dim, or −1 if none.
