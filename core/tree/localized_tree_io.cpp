@@ -140,11 +140,14 @@ struct LocalizedTreeAccess {
                    "tree file " << path << ": malformed level count " << nlev);
     for (std::uint64_t i = 0; i < nlev; ++i) s.levels.push_back(get_level(r));
     const int J = static_cast<int>(nlev) - 1;
+    // Reserved: a reallocation would copy every matrix (Eigen 3.4's SparseMatrix cannot move).
+    for (auto* v : {&t.operators_, &t.gram_, &t.scaling_, &t.basis_change_, &t.interpolation_})
+      v->reserve(nlev);
     std::int64_t states = 0;
     for (int j = 0; j <= J; ++j) {
       // n_j is read from R_j (anchors come first, so their length is checked once R_j is known).
       std::vector<std::int64_t> anchors = r.get_array<std::int64_t>();
-      t.operators_.push_back(r.get_matrix());
+      r.append_matrix(t.operators_);
       const std::int64_t nj = t.operators_[j].rows();
       if (j == 0) states = nj;
       DWPLAN_REQUIRE(static_cast<std::int64_t>(anchors.size()) == nj,
@@ -153,9 +156,9 @@ struct LocalizedTreeAccess {
       require_ascending(r, anchors, states, j, "anchors");
       t.anchors_.push_back(std::move(anchors));
       require_size(r, t.operators_[j], nj, nj, j, "operator R_j");
-      t.gram_.push_back(r.get_matrix());
+      r.append_matrix(t.gram_);
       require_size(r, t.gram_[j], nj, nj, j, "Gram matrix G_j");
-      t.scaling_.push_back(r.get_matrix());
+      r.append_matrix(t.scaling_);
       require_size(r, t.scaling_[j], states, nj, j, "unpacked Phi_j");
       if (j > 0) {
         require_size(r, t.basis_change_[j - 1], t.operators_[j - 1].rows(), nj, j - 1,
@@ -169,8 +172,8 @@ struct LocalizedTreeAccess {
                                     << wavelets);
       }
       if (j < J) {
-        t.basis_change_.push_back(r.get_matrix());
-        t.interpolation_.push_back(r.get_matrix());
+        r.append_matrix(t.basis_change_);
+        r.append_matrix(t.interpolation_);
         t.wavelet_indices_.push_back(r.get_array<std::int64_t>());
         require_ascending(r, t.wavelet_indices_[j], nj, j, "wavelet indices");
       }

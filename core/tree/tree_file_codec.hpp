@@ -115,6 +115,10 @@ class TreeFileReader {
   }
   /// A matrix with validated sizes, column pointers and sorted, in-range row indices.
   SparseMatrixD get_matrix();
+  /// get_matrix() swapped onto the end of `to`. Eigen 3.4's SparseMatrix has no move
+  /// constructor, so push_back(get_matrix()) would copy each matrix once more (1.6 GB at depth 4,
+  /// into new memory whose page faults cost more than the copy: tree load 19 -> 8.7 s).
+  void append_matrix(std::vector<SparseMatrixD>& to);
   bool at_end() const { return p_ == end_; }
   const std::string& path() const { return path_; }
 

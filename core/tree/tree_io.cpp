@@ -8,6 +8,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 
@@ -24,6 +25,23 @@ namespace {
 
 constexpr char kMagic[8] = {'D', 'W', 'P', 'T', 'R', 'E', 'E', '\0'};
 constexpr std::size_t kHeaderSize = 8 + 4 + 8 + 8 + 8;
+
+// Asks for transparent huge pages under a large fresh buffer before it is first written. A
+// depth-4 tree copies 1.6 GB into new memory; with 4 KiB pages that is ~400,000 page faults,
+// which on a virtual machine cost more than the copy (measured on a 2-core VM: tree load 22 s,
+// 12 s with huge pages). Only a hint: the bits are the same with or without it.
+void advise_huge_pages(void* data, std::size_t bytes) {
+#ifdef MADV_HUGEPAGE
+  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+  if (bytes < 2 * kHuge) return;
+  const auto begin = (reinterpret_cast<std::uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
+  const auto end = (reinterpret_cast<std::uintptr_t>(data) + bytes) & ~(kHuge - 1);
+  if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#else
+  (void)data;
+  (void)bytes;
+#endif
+}
 
 /// The `dwplan tree` option that builds a tree of this kind (named by the wrong-kind errors).
 std::string build_option(TreeBasis basis) {
@@ -65,6 +83,12 @@ void TreeFileWriter::put_matrix(const SparseMatrixD& A) {
   put_array(M.valuePtr(), static_cast<std::size_t>(M.nonZeros()));
 }
 
+void TreeFileReader::append_matrix(std::vector<SparseMatrixD>& to) {
+  SparseMatrixD m = get_matrix();
+  to.emplace_back();
+  to.back().swap(m);
+}
+
 SparseMatrixD TreeFileReader::get_matrix() {
   const auto rows = get<std::int64_t>();
   const auto cols = get<std::int64_t>();
@@ -79,6 +103,8 @@ SparseMatrixD TreeFileReader::get_matrix() {
   M.resizeNonZeros(static_cast<Eigen::Index>(nnz));
   std::memcpy(M.outerIndexPtr(), outer_bytes, n_outer * sizeof(int));
   if (nnz > 0) {
+    advise_huge_pages(M.innerIndexPtr(), nnz * sizeof(int));
+    advise_huge_pages(M.valuePtr(), nnz * sizeof(double));
     std::memcpy(M.innerIndexPtr(), inner_bytes, nnz * sizeof(int));
     std::memcpy(M.valuePtr(), value_bytes, nnz * sizeof(double));
   }
@@ -304,17 +330,19 @@ struct TreeAccess {
     for (std::uint64_t i = 0; i < nlev; ++i) s.levels.push_back(get_level(r));
     t.dims_ = r.get_array<std::int64_t>(nlev);
     const int J = static_cast<int>(nlev) - 1;
+    // Reserved: a reallocation would copy every matrix (Eigen 3.4's SparseMatrix cannot move).
+    for (auto* v : {&t.operators_, &t.scaling_, &t.basis_change_, &t.wavelets_}) v->reserve(nlev);
     for (int j = 0; j <= J; ++j) {
-      t.operators_.push_back(r.get_matrix());
-      t.scaling_.push_back(r.get_matrix());
+      r.append_matrix(t.operators_);
+      r.append_matrix(t.scaling_);
       const std::int64_t nj = t.dims_[j];
       DWPLAN_REQUIRE(
           t.operators_[j].rows() == nj && t.operators_[j].cols() == nj &&
               t.scaling_[j].rows() == t.dims_[0] && t.scaling_[j].cols() == nj,
           "tree file " << path << ": level " << j << " matrices do not match |X_j| = " << nj);
       if (j < J) {
-        t.basis_change_.push_back(r.get_matrix());
-        t.wavelets_.push_back(r.get_matrix());
+        r.append_matrix(t.basis_change_);
+        r.append_matrix(t.wavelets_);
         t.pivots_.push_back(r.get_array<std::int64_t>(static_cast<std::size_t>(t.dims_[j + 1])));
         DWPLAN_REQUIRE(t.basis_change_[j].rows() == nj &&
                            t.basis_change_[j].cols() == t.dims_[j + 1] &&
