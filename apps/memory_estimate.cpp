@@ -22,7 +22,7 @@ constexpr double kKiB = 1024.0, kMiB = kKiB * 1024, kGiB = kMiB * 1024;
 // per row; the estimate before the build counts 27-28, walls not yet removed), MiB:
 //   states                     500     2,500    12,500    62,500   312,500
 //   dwplan chain                 —      14.8      20.6      46.5     183
-//   dwplan tree (localized)      —      99.5       485      2,387      —
+//   dwplan tree (localized)      —      99.5       485      2,387   12,111
 //   dwplan tree (orthonormal)  49.5     702         —         —        —
 //   dwplan solve (--chain)       —      21.4      61.0     241        —
 //   dwplan plan (--chain)      33.6        —         —         —        —

@@ -315,6 +315,34 @@ TEST(GalerkinPlanner, BalancedCompletionKeepsRatiosFarBelowTheFloor) {
   EXPECT_GE(rows_solving_bellman(c.P, c.task, b), b.completed);
 }
 
+// The goal-ball completion (GalerkinPlannerOptions::goal_ball_always): every row re-solved from
+// the core of the goal's Dirichlet ball with the goal's λ is the full-resolution Bellman solution,
+// whatever the level's v̂. On the corridor (v spans 468) the balanced plans of the levels ≥ 1 err
+// by 298–469 in v; completed from the ball, every level's v is exact to 1e-6 with nothing floored.
+TEST(GalerkinPlanner, CompletionFromTheGoalsBallIsExactAtEveryLevel) {
+  const Corridor c = make_corridor(300);
+  LocalizedTreeOptions to;
+  to.threads = 1;
+  to.leaf_size = 32;
+  const LocalizedTree tree = LocalizedTree::build(c.P, to);
+  GalerkinPlannerOptions ball;
+  ball.threads = 1;
+  ball.balanced = true;
+  ball.goal_ball_always = true;
+  for (int level = 1; level <= tree.levels(); ++level) {
+    const GalerkinOperators ops = GalerkinOperators::build(tree, c.P, level, 1);
+    const PlanResult b = plan_galerkin(tree, ops, c.P, c.task, ball);
+    ASSERT_TRUE(b.v.allFinite()) << "level " << level;
+    EXPECT_NE(b.message.find("completed from the goal's Dirichlet ball"), std::string::npos)
+        << "level " << level << ": " << b.message;
+    std::printf("level %d: max |v - v_exact| %.3g; %s\n", level, (b.v - c.v).cwiseAbs().maxCoeff(),
+                b.message.c_str());
+    EXPECT_EQ(b.floored, 0) << "level " << level;
+    EXPECT_NEAR(b.lambda, c.lambda, 1e-9 * c.lambda) << "level " << level;
+    EXPECT_LE((b.v - c.v).cwiseAbs().maxCoeff(), 1e-6) << "level " << level;
+  }
+}
+
 // GalerkinPlannerOptions::trusted_range (issues 14/15): the balanced room-level plan keeps its v̂
 // only within trusted_range of the goal and re-solves the rest from the Bellman equation with the
 // goal's λ; on the depth-2 fractal task (25 bases, v range ≈ 20) a range of 4 re-solves most

@@ -320,11 +320,12 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
       if (weights[n] >= top * (1 - 1e-12)) goal_states.push_back(n);
     if (static_cast<Eigen::Index>(goal_states.size()) == N) goal_states.clear();
   }
+  GoalEigenvalue goal;  // the last Dirichlet ball, for the goal-ball completion below
   auto use_goal_eigenvalue = [&](std::vector<Eigen::Index> seeds, const Eigen::VectorXd& z_start) {
     if (!goal_states.empty()) seeds = goal_states;
     if (!options.goal_eigenvalue || seeds.empty()) return;
-    const GoalEigenvalue g =
-        goal_region_eigenvalue(P, weights, seeds, options.goal_eigenvalue_options, z_start);
+    goal = goal_region_eigenvalue(P, weights, seeds, options.goal_eigenvalue_options, z_start);
+    const GoalEigenvalue& g = goal;
     tm.goal_eigenvalue_seconds = g.seconds;
     tm.goal_eigenvalue_states = g.states;
     if (g.converged && g.lambda > 0) {
@@ -454,6 +455,96 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
         result.message +=
             (result.message.empty() ? "" : "; ") +
             std::string("trusted range not used: its completion left rows unresolved");
+      }
+    }
+    // GalerkinPlannerOptions::goal_ball_always: rows still unresolved (the goal's own among
+    // them, where λ̂ I − B_FF is no longer an M-matrix) are re-solved from the goal's Dirichlet
+    // ball. Outside its core no state has the goal's cost, so B_FF's rows sum to at most
+    // e^{−h q} < λ there and that completion is well posed.
+    if (completion && (fd.floored > 0 || options.goal_ball_always) && goal.converged &&
+        !goal.ball.empty()) {
+      Eigen::VectorXd v_core = v0, z_core = Eigen::VectorXd::Zero(N);
+      std::vector<char> core(static_cast<std::size_t>(N), 0);
+      for (Eigen::Index n : goal_states) core[static_cast<std::size_t>(n)] = 1;
+      double shift = 0;  // the guess's scale at the goal, so that B stays moderate at the rim
+      std::int64_t positive_core = 0;
+      for (std::size_t i = 0; i < goal.ball.size(); ++i) {
+        const Eigen::Index n = goal.ball[i];
+        if (goal.perron[static_cast<Eigen::Index>(i)] >= std::exp(-1.0))
+          core[static_cast<std::size_t>(n)] = 1;
+      }
+      for (std::size_t i = 0; i < goal.ball.size(); ++i) {
+        const Eigen::Index n = goal.ball[i];
+        if (!core[static_cast<std::size_t>(n)] || positive_rows[n] == 0) continue;
+        shift += v0[n] + std::log(goal.perron[static_cast<Eigen::Index>(i)]);
+        ++positive_core;
+      }
+      if (positive_core > 0) shift /= static_cast<double>(positive_core);
+      std::int64_t core_rows = 0;
+      double core_top = shift;
+      for (std::size_t i = 0; i < goal.ball.size(); ++i) {
+        const Eigen::Index n = goal.ball[i];
+        if (!core[static_cast<std::size_t>(n)]) continue;
+        v_core[n] = shift - std::log(goal.perron[static_cast<Eigen::Index>(i)]);
+        core_top = std::max(core_top, v_core[n]);
+        z_core[n] = 1;
+        ++core_rows;
+      }
+      // Off the core the first round's guess is flat, not the level's v̂: the completed s is then
+      // z itself (up to scale), which double holds to v ≈ 708 (depth 5: 301), and where the v̂ is
+      // far off (depth 5: 146,903 rows unpack nonpositive) it would make s span more than that
+      // (measured: 189,162 rows unresolved).
+      for (Eigen::Index n = 0; n < N; ++n)
+        if (z_core[n] == 0) v_core[n] = core_top;
+      // A goal state outside the last ball has no value here: the core is then incomplete.
+      bool whole = true;
+      for (Eigen::Index n : goal_states) whole = whole && z_core[n] > 0;
+      if (whole && core_rows > 0) {
+        // The answer does not depend on the guess off the core, but its range does: s = e^{v0 − v}
+        // spans what the guess misses (the corridor's coarse levels: 298–469). Rows left
+        // unresolved are re-solved in further rounds balanced by the rows already resolved
+        // (measured on the corridor's coarse levels: 215 rows unresolved after one round, v off by
+        // 61 after two, exact after three).
+        FlooredDesirability core_fd;
+        for (int round = 0; round < 6; ++round) {
+          Eigen::VectorXd v_next = v_core;
+          if (round > 0) {
+            // A step of at most 100 per round, so that neighbours' guesses stay within what B's
+            // entries e^{v0_n − v0_m} represent (one unbounded step overflowed B at depth 5).
+            for (Eigen::Index n = 0; n < N; ++n)
+              if (core_fd.z[n] > std::numeric_limits<double>::min())
+                v_next[n] -= std::clamp(std::log(core_fd.z[n]), -100.0, 100.0);
+          }
+          TransitionMatrix B_core;
+          try {
+            B_core = balanced_matrix(P, task, v_next, options.threads);
+          } catch (const InputError&) {  // too steep a guess: keep the previous round, if any
+            if (round == 0) core_fd.floored = N;
+            break;
+          }
+          v_core = std::move(v_next);
+          core_fd = apply_nonpositive_policy(options.nonpositive_policy, B_core,
+                                             Eigen::VectorXd::Ones(N), lambda, z_core, floor);
+          // Done when balanced: nothing unresolved and s within e of constant (the guess was
+          // within 1 of the answer everywhere, so B's entries were moderate).
+          if (core_fd.floored == 0) {
+            const Eigen::ArrayXd log_s = core_fd.z.array().log();
+            if (log_s.maxCoeff() - log_s.minCoeff() <= 1.0) break;
+          }
+        }
+        if (core_fd.floored < fd.floored || (options.goal_ball_always && core_fd.floored == 0)) {
+          fd = std::move(core_fd);
+          v0 = v_core;
+          result.message += (result.message.empty() ? "" : "; ") +
+                            std::string("completed from the goal's Dirichlet ball (") +
+                            std::to_string(core_rows) + " core rows)";
+        } else {
+          result.message += (result.message.empty() ? "" : "; ") +
+                            std::string(
+                                "completion from the goal's Dirichlet ball not used: it "
+                                "left ") +
+                            std::to_string(core_fd.floored) + " rows unresolved";
+        }
       }
     }
     if (completion)

@@ -180,6 +180,8 @@ GoalEigenvalue goal_region_eigenvalue(const TransitionMatrix& P, const Eigen::Ve
     ++out.balls;
     out.lambda = lambda;
     out.states = m;
+    out.ball.assign(order.begin(), order.begin() + m);
+    out.perron = x / x.maxCoeff();
     if (previous > 0) {
       const double previous_change = out.change;
       out.change = (lambda - previous) / lambda;

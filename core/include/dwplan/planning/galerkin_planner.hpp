@@ -159,6 +159,17 @@ struct GalerkinPlannerOptions {
   /// are re-solved as well and the result with fewer unresolved rows is kept (PlanResult::message
   /// says when that is the latter).
   double trusted_range = 15;
+  /// Balanced Bellman completion only. Where the completion leaves rows unresolved (the goal's
+  /// own rows among them: a goal disk whose rows of ẑ unpack nonpositive; measured, the depth-4
+  /// task room469: 3,082 rows floored, RMS v error 10.9 % of the v range → 2e-8 %; the depth-5
+  /// fractal task: 2,360 floored, route error 30.1 % → 1.1e-6 %, with the completion's three
+  /// sparse LUs 21 s of the plan's 32 s, about the certified full solve's time), every row is
+  /// re-solved from the core of the goal's Dirichlet ball (goal_eigenvalue: the goal states and
+  /// the ball's rows with Perron value ≥ e^{−1} of its largest) and that result kept if it leaves
+  /// fewer rows unresolved. With goal_ball_always it is used for every plan: the plan is then
+  /// the full-resolution Bellman solution with the goal's λ (its cost one sparse LU of ≈ |X|
+  /// rows), whatever the level's v̂.
+  bool goal_ball_always = false;
   /// What happens to entries of ẑ_l below z_floor (dwplan/planning/desirability_policy.hpp).
   NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;
   int threads = 0;  ///< threads for the products (≥ 0; 0 = all cores); results do not depend on it

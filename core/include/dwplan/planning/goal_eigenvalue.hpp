@@ -56,6 +56,11 @@ struct GoalEigenvalue {
   bool converged = false;     ///< error_estimate ≤ tolerance
   double seconds = 0;
   std::string message;  ///< why it stopped
+  /// The last solved ball (breadth-first order from the seeds) and its Dirichlet Perron vector
+  /// (max 1, > 0): z near the goal up to scale, accurate where the ball's rim flux is small
+  /// relative to z (its inner part; empty when no ball was solved).
+  std::vector<Eigen::Index> ball;
+  Eigen::VectorXd perron;
 };
 
 /// λ of Q P as above. P: n × n, nonnegative rows (row-stochastic for a chain); q_weights: the
