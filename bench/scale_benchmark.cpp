@@ -13,10 +13,11 @@
 // BM_TreeBuild/<d>: LocalizedTree::build (default options) + GalerkinOperators of both planner
 //   levels, once per world.
 // BM_Planner/<d>/room, /fine (and /room_balanced, /fine_balanced: the same levels with the
-//   planner balancing its pencils, GalerkinPlannerOptions::balanced): plan_galerkin at (a) the room
-//   level (first level with n_j ≤ 2 × rooms) and (b) the level nearest 4 bases per room (|n_j − 4
-//   rooms| minimal, the finer on a tie); time per task = the whole plan_galerkin call (M_l … M_J,
-//   solves, unpacking ẑ, the goal eigenvalue, completion): everything that depends on q.
+//   planner balancing its pencils, GalerkinPlannerOptions::balanced; /room_goal_ball: balanced,
+//   every row completed from the goal's Dirichlet ball, goal_ball_always): plan_galerkin at (a) the
+//   room level (first level with n_j ≤ 2 × rooms) and (b) the level nearest 4 bases per room (|n_j
+//   − 4 rooms| minimal, the finer on a tie); time per task = the whole plan_galerkin call (M_l …
+//   M_J, solves, unpacking ẑ, the goal eigenvalue, completion): everything that depends on q.
 // BM_Summary/<d>: the fastest baseline converged on every task it ran (the baseline), speed ratios
 //   (baseline mean time / planner mean time), and tree build + all tasks vs all baseline solves
 //   (tree_plus_tasks_<tag>_s vs baseline_all_tasks_s; _ratio = baseline / tree + planner).
@@ -399,23 +400,32 @@ void BM_TreeBuild(benchmark::State& state, int depth) {
 }
 
 const std::vector<std::string>& planner_rows() {
-  static const std::vector<std::string> rows = {"room", "fine", "room_balanced", "fine_balanced"};
+  static const std::vector<std::string> rows = {"room", "fine", "room_balanced", "fine_balanced",
+                                                "room_goal_ball"};
   return rows;
 }
 
-// `row` is "room", "fine", "room_balanced" or "fine_balanced": the level, and whether the planner
-// balances its pencils coarse to fine (GalerkinPlannerOptions::balanced, issue 14).
+// `row` is "room", "fine", "room_balanced", "fine_balanced" or "room_goal_ball": the level, and
+// whether the planner balances its pencils coarse to fine (GalerkinPlannerOptions::balanced,
+// issue 14); _goal_ball: balanced, and every row completed from the goal's Dirichlet ball
+// (GalerkinPlannerOptions::goal_ball_always).
 void BM_Planner(benchmark::State& state, int depth, const std::string& row) {
   Fixture& f = *fixtures().at(depth);
   references(f);
   ensure_tree(f);
-  const bool balanced = row.size() > 9 && row.compare(row.size() - 9, 9, "_balanced") == 0;
-  const std::string tag = balanced ? row.substr(0, row.size() - 9) : row;
+  const auto ends_with = [&row](const std::string& suffix) {
+    return row.size() > suffix.size() &&
+           row.compare(row.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  const bool goal_ball = ends_with("_goal_ball");
+  const bool balanced = goal_ball || ends_with("_balanced");
+  const std::string tag = row.substr(0, row.find('_'));
   const int level = f.level.at(tag);
   const GalerkinOperators& ops = f.ops.at(tag);
   GalerkinPlannerOptions po;
   po.threads = threads();
   po.balanced = balanced;
+  po.goal_ball_always = goal_ball;
   std::vector<Outcome> outs;
   GalerkinPlanTimes sum;
   for (auto _ : state) {
