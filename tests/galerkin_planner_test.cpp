@@ -242,6 +242,14 @@ TEST(GalerkinPlanner, BadInputNamesTheField) {
 using testing::Corridor;
 using testing::make_corridor;
 
+// The corridor's localized tree of the tests below (one thread, leaves of 32 states).
+LocalizedTree corridor_tree(const Corridor& c) {
+  LocalizedTreeOptions to;
+  to.threads = 1;
+  to.leaf_size = 32;
+  return LocalizedTree::build(c.P, to);
+}
+
 // Balancing (issue 14's multiscale part): on the corridor the plain plan's far values are noise
 // (z below 1e-13 of its maximum is not resolved); the balanced sweep, in the log domain
 // throughout, resolves the whole range (v up to 468) at level 0; 1 and 2 threads give the same
@@ -249,10 +257,7 @@ using testing::make_corridor;
 TEST(GalerkinPlanner, BalancedPlanResolvesTheCorridorsRange) {
   const Corridor c = make_corridor(300);
   ASSERT_GT(c.v.maxCoeff(), 400.0);
-  LocalizedTreeOptions to;
-  to.threads = 1;
-  to.leaf_size = 32;
-  const LocalizedTree tree = LocalizedTree::build(c.P, to);
+  const LocalizedTree tree = corridor_tree(c);
   ASSERT_GE(tree.levels(), 2);
   GalerkinPlannerOptions plain;
   plain.threads = 1;
@@ -298,10 +303,7 @@ std::int64_t rows_solving_bellman(const TransitionMatrix& P, const Task& task,
 // beyond what one completion resolves.)
 TEST(GalerkinPlanner, BalancedCompletionKeepsRatiosFarBelowTheFloor) {
   const Corridor c = make_corridor(300);
-  LocalizedTreeOptions to;
-  to.threads = 1;
-  to.leaf_size = 32;
-  const LocalizedTree tree = LocalizedTree::build(c.P, to);
+  const LocalizedTree tree = corridor_tree(c);
   GalerkinPlannerOptions balanced;
   balanced.threads = 1;
   balanced.balanced = true;
@@ -321,10 +323,7 @@ TEST(GalerkinPlanner, BalancedCompletionKeepsRatiosFarBelowTheFloor) {
 // by 298–469 in v; completed from the ball, every level's v is exact to 1e-6 with nothing floored.
 TEST(GalerkinPlanner, CompletionFromTheGoalsBallIsExactAtEveryLevel) {
   const Corridor c = make_corridor(300);
-  LocalizedTreeOptions to;
-  to.threads = 1;
-  to.leaf_size = 32;
-  const LocalizedTree tree = LocalizedTree::build(c.P, to);
+  const LocalizedTree tree = corridor_tree(c);
   GalerkinPlannerOptions ball;
   ball.threads = 1;
   ball.balanced = true;

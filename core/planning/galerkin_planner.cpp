@@ -463,48 +463,35 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     // e^{−h q} < λ there and that completion is well posed.
     if (completion && (fd.floored > 0 || options.goal_ball_always) && goal.converged &&
         !goal.ball.empty()) {
-      Eigen::VectorXd v_core = v0, z_core = Eigen::VectorXd::Zero(N);
       std::vector<char> core(static_cast<std::size_t>(N), 0);
       for (Eigen::Index n : goal_states) core[static_cast<std::size_t>(n)] = 1;
-      double shift = 0;  // the guess's scale at the goal, so that B stays moderate at the rim
-      std::int64_t positive_core = 0;
-      for (std::size_t i = 0; i < goal.ball.size(); ++i) {
-        const Eigen::Index n = goal.ball[i];
+      for (std::size_t i = 0; i < goal.ball.size(); ++i)
         if (goal.perron[static_cast<Eigen::Index>(i)] >= std::exp(-1.0))
-          core[static_cast<std::size_t>(n)] = 1;
-      }
-      for (std::size_t i = 0; i < goal.ball.size(); ++i) {
-        const Eigen::Index n = goal.ball[i];
-        if (!core[static_cast<std::size_t>(n)] || positive_rows[n] == 0) continue;
-        shift += v0[n] + std::log(goal.perron[static_cast<Eigen::Index>(i)]);
-        ++positive_core;
-      }
-      if (positive_core > 0) shift /= static_cast<double>(positive_core);
+          core[static_cast<std::size_t>(goal.ball[i])] = 1;
+      // The guess: v = −log of the Perron vector on the core (the known rows, s = 1 there) and
+      // flat off it, not the level's v̂: the completed s is then z itself (up to scale), which
+      // double holds to v ≈ 708 (depth 5: 301), where the v̂ far off (depth 5: 146,903 rows
+      // unpack nonpositive) made s span more than that (measured: 189,162 rows unresolved).
+      Eigen::VectorXd v_core = Eigen::VectorXd::Zero(N), z_core = Eigen::VectorXd::Zero(N);
       std::int64_t core_rows = 0;
-      double core_top = shift;
+      double core_top = 0;
       for (std::size_t i = 0; i < goal.ball.size(); ++i) {
         const Eigen::Index n = goal.ball[i];
         if (!core[static_cast<std::size_t>(n)]) continue;
-        v_core[n] = shift - std::log(goal.perron[static_cast<Eigen::Index>(i)]);
+        v_core[n] = -std::log(goal.perron[static_cast<Eigen::Index>(i)]);
         core_top = std::max(core_top, v_core[n]);
         z_core[n] = 1;
         ++core_rows;
       }
-      // Off the core the first round's guess is flat, not the level's v̂: the completed s is then
-      // z itself (up to scale), which double holds to v ≈ 708 (depth 5: 301), and where the v̂ is
-      // far off (depth 5: 146,903 rows unpack nonpositive) it would make s span more than that
-      // (measured: 189,162 rows unresolved).
       for (Eigen::Index n = 0; n < N; ++n)
         if (z_core[n] == 0) v_core[n] = core_top;
       // A goal state outside the last ball has no value here: the core is then incomplete.
       bool whole = true;
       for (Eigen::Index n : goal_states) whole = whole && z_core[n] > 0;
       if (whole && core_rows > 0) {
-        // The answer does not depend on the guess off the core, but its range does: s = e^{v0 − v}
-        // spans what the guess misses (the corridor's coarse levels: 298–469). Rows left
-        // unresolved are re-solved in further rounds balanced by the rows already resolved
-        // (measured on the corridor's coarse levels: 215 rows unresolved after one round, v off by
-        // 61 after two, exact after three).
+        // The answer does not depend on the guess off the core, only its range and B's scaling
+        // do: rows left unresolved (v beyond what the guess's scale holds) are re-solved in
+        // further rounds balanced by the rows already resolved, until s is within e of constant.
         FlooredDesirability core_fd;
         for (int round = 0; round < 6; ++round) {
           Eigen::VectorXd v_next = v_core;
