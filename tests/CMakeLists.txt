@@ -25,7 +25,7 @@ dwplan_add_test(io_tests
 
 dwplan_add_test(planning_tests
   SOURCES perron_solvers_test.cpp planning_metrics_test.cpp multiscale_planner_test.cpp
-          desirability_policy_test.cpp balanced_solve_test.cpp
+          desirability_policy_test.cpp balanced_solve_test.cpp mmatrix_solver_test.cpp
   LIBS dwplan_planning)
 
 dwplan_add_test(tree_tests

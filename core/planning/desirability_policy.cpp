@@ -1,12 +1,12 @@
 #include "dwplan/planning/desirability_policy.hpp"
 
 #include <Eigen/SparseCore>
-#include <Eigen/UmfPackSupport>
 #include <cmath>
 #include <cstring>
 #include <vector>
 
 #include "dwplan/error.hpp"
+#include "dwplan/planning/mmatrix_solver.hpp"
 
 namespace dwplan {
 Eigen::VectorXd normalize_desirability(const Eigen::VectorXd& z_raw, double z_floor) {
@@ -53,14 +53,16 @@ FlooredDesirability floor_desirability(const Eigen::VectorXd& z_raw, double z_fl
 
 FlooredDesirability complete_desirability(const TransitionMatrix& P,
                                           const Eigen::VectorXd& q_weights, double lambda_hat,
-                                          const Eigen::VectorXd& z_raw, double z_floor) {
-  return complete_desirability_on(P, q_weights, lambda_hat, z_raw, {}, z_floor);
+                                          const Eigen::VectorXd& z_raw, double z_floor,
+                                          const Eigen::VectorXd& log_r) {
+  return complete_desirability_on(P, q_weights, lambda_hat, z_raw, {}, z_floor, log_r);
 }
 
 FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
                                              const Eigen::VectorXd& q_weights, double lambda_hat,
                                              const Eigen::VectorXd& z_raw,
-                                             const std::vector<char>& region, double z_floor) {
+                                             const std::vector<char>& region, double z_floor,
+                                             const Eigen::VectorXd& log_r) {
   const Eigen::Index N = P.rows();
   DWPLAN_REQUIRE(P.cols() == N && z_raw.size() == N && q_weights.size() == N,
                  "complete_desirability: P is " << P.rows() << " x " << P.cols() << ", q has "
@@ -69,6 +71,9 @@ FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
   DWPLAN_REQUIRE(region.empty() || static_cast<Eigen::Index>(region.size()) == N,
                  "complete_desirability: the region has " << region.size() << " entries for " << N
                                                           << " states");
+  DWPLAN_REQUIRE(log_r.size() == 0 || log_r.size() == N, "complete_desirability: the measure has "
+                                                             << log_r.size() << " entries for " << N
+                                                             << " states");
   DWPLAN_REQUIRE(std::isfinite(lambda_hat) && lambda_hat > 0,
                  "complete_desirability: lambda_hat = " << lambda_hat << " must be > 0");
   FlooredDesirability out;
@@ -76,11 +81,15 @@ FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
 
   // F = the region and the entries below the floor, numbered in state order.
   std::vector<Eigen::Index> position(static_cast<std::size_t>(N), -1);
+  std::vector<Eigen::Index> rows;  // F in order: rows[position[n]] = n
   Eigen::Index m = 0;
   for (Eigen::Index n = 0; n < N; ++n) {
     if (out.z[n] <= 0) ++out.nonpositive;
     const bool in_region = !region.empty() && region[static_cast<std::size_t>(n)] != 0;
-    if (in_region || out.z[n] < z_floor) position[static_cast<std::size_t>(n)] = m++;
+    if (in_region || out.z[n] < z_floor) {
+      position[static_cast<std::size_t>(n)] = m++;
+      rows.push_back(n);
+    }
   }
   if (m == N) {
     // Nothing left to serve as boundary values: keep the projection (floored below).
@@ -107,10 +116,11 @@ FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
     Eigen::SparseMatrix<double> A(m, m);
     A.setFromTriplets(entries.begin(), entries.end());
     A.makeCompressed();
-    Eigen::UmfPackLU<Eigen::SparseMatrix<double>> lu;  // keeps a reference to A
-    lu.compute(A);
+    MMatrixSolver solver;
     Eigen::VectorXd zF;
-    if (lu.info() == Eigen::Success) zF = lu.solve(rhs);
+    const Eigen::VectorXd log_measure =
+        log_r.size() == N ? bellman_log_measure(log_r, q_weights, rows) : Eigen::VectorXd();
+    if (solver.factorize(A, log_measure)) zF = solver.solve(rhs);
     for (Eigen::Index n = 0; n < N; ++n) {
       const Eigen::Index row = position[static_cast<std::size_t>(n)];
       if (row < 0) continue;
@@ -128,9 +138,10 @@ FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
 
 FlooredDesirability apply_nonpositive_policy(NonpositivePolicy policy, const TransitionMatrix& P,
                                              const Eigen::VectorXd& q_weights, double lambda_hat,
-                                             const Eigen::VectorXd& z_raw, double z_floor) {
+                                             const Eigen::VectorXd& z_raw, double z_floor,
+                                             const Eigen::VectorXd& log_r) {
   if (policy == NonpositivePolicy::constant_floor) return floor_desirability(z_raw, z_floor);
-  return complete_desirability(P, q_weights, lambda_hat, z_raw, z_floor);
+  return complete_desirability(P, q_weights, lambda_hat, z_raw, z_floor, log_r);
 }
 
 }  // namespace dwplan

@@ -11,6 +11,7 @@
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/parallel.hpp"
 #include "dwplan/planning/galerkin_planner.hpp"
+#include "dwplan/planning/perron_solvers.hpp"
 #include "dwplan/tree/tree_io.hpp"
 #include "galerkin_products.hpp"
 
@@ -110,6 +111,8 @@ GalerkinOperators GalerkinOperators::build(const LocalizedTree& tree, const Tran
   ops.background_ = detail::blocked_product(phi_t, ops.propagated_, threads);  // A_l = Φ_lᵀ K_l
   ops.phi_rows_ = phi;
   ops.propagated_rows_ = ops.propagated_;
+  const ReversibilityCheck balance = detect_reversibility(P);
+  if (balance.reversible) ops.log_r_ = balance.r.array().log().matrix();
   ops.seconds_ = seconds_since(t0);
   return ops;
 }

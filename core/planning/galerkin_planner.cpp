@@ -324,7 +324,8 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
   auto use_goal_eigenvalue = [&](std::vector<Eigen::Index> seeds, const Eigen::VectorXd& z_start) {
     if (!goal_states.empty()) seeds = goal_states;
     if (!options.goal_eigenvalue || seeds.empty()) return;
-    goal = goal_region_eigenvalue(P, weights, seeds, options.goal_eigenvalue_options, z_start);
+    goal = goal_region_eigenvalue(P, weights, seeds, options.goal_eigenvalue_options, z_start,
+                                  ops.log_reversibility());
     const GoalEigenvalue& g = goal;
     tm.goal_eigenvalue_seconds = g.seconds;
     tm.goal_eigenvalue_states = g.states;
@@ -359,7 +360,7 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     }
     auto tp = std::chrono::steady_clock::now();
     detail::store_desirability(result, options.nonpositive_policy, P, weights, result.lambda, z_raw,
-                               options.z_floor);
+                               options.z_floor, ops.log_reversibility());
     tm.completion_seconds = detail::seconds_since(tp);
   } else {
     // v̂_n = −log Σ_k Φ_nk s_k e^{−d_k}; rows with a nonpositive sum take the largest d of their
@@ -429,7 +430,13 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
       result.seconds = detail::seconds_since(t0);
       return result;
     }
-    const TransitionMatrix B = balanced_matrix(P, task, v0, options.threads);
+    // B = D⁻¹ Q P D is in detailed balance with r e^{−2 v0} / Q when P is with r: the
+    // completions below are then Cholesky factorizations (mmatrix_solver.hpp).
+    auto balanced_log_r = [&](const Eigen::VectorXd& guess) {
+      const Eigen::VectorXd& log_r = ops.log_reversibility();
+      if (log_r.size() != N) return Eigen::VectorXd();
+      return Eigen::VectorXd(log_r.array() - 2 * guess.array() - weights.array().log());
+    };
     const bool completion = options.nonpositive_policy == NonpositivePolicy::bellman_completion;
     // The floor guards z's range in the plain path; here the completed s = e^{v0 − v} is a ratio
     // to the guess, and v = v0 − log s is representable for every positive s. Flooring s at
@@ -441,28 +448,17 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     // v0 − log z_floor (not v0 + 708).
     const double lambda = result.lambda > 0 ? result.lambda : 1.0;
     const double floor = completion ? std::numeric_limits<double>::min() : options.z_floor;
-    FlooredDesirability fd = apply_nonpositive_policy(
-        options.nonpositive_policy, B, Eigen::VectorXd::Ones(N), lambda, z_tilde, floor);
-    // A trusted range that leaves rows unresolved (the guess too far below v over a large
-    // region: measured at depth 5, 54,554 of 251,992 re-solved rows came back nonpositive and
-    // the route error rose from 4.2 % to 46 %) is not used: the completion then re-solves only
-    // the nonpositive rows, as without it.
-    if (completion && untrusted > 0 && fd.floored > 0) {
-      FlooredDesirability plain_fd = apply_nonpositive_policy(
-          options.nonpositive_policy, B, Eigen::VectorXd::Ones(N), lambda, positive_rows, floor);
-      if (plain_fd.floored < fd.floored) {  // else (the goal's own rows unresolved) keep it
-        fd = std::move(plain_fd);
-        result.message +=
-            (result.message.empty() ? "" : "; ") +
-            std::string("trusted range not used: its completion left rows unresolved");
-      }
-    }
-    // GalerkinPlannerOptions::goal_ball_always: rows still unresolved (the goal's own among
-    // them, where λ̂ I − B_FF is no longer an M-matrix) are re-solved from the goal's Dirichlet
-    // ball. Outside its core no state has the goal's cost, so B_FF's rows sum to at most
-    // e^{−h q} < λ there and that completion is well posed.
-    if (completion && (fd.floored > 0 || options.goal_ball_always) && goal.converged &&
-        !goal.ball.empty()) {
+
+    // The completion from the goal's Dirichlet ball (GalerkinPlannerOptions::goal_ball_always):
+    // every row re-solved from the ball's core. Outside the core no state has the goal's cost,
+    // so B_FF's rows sum to at most e^{−h q} < λ there and that completion is well posed.
+    // Returns false (nothing tried) when there is no usable ball; else core_fd and v_core hold
+    // its result and core_rows the core's size.
+    FlooredDesirability core_fd;
+    Eigen::VectorXd v_core;
+    std::int64_t core_rows = 0;
+    auto goal_ball_completion = [&]() -> bool {
+      if (!completion || !goal.converged || goal.ball.empty()) return false;
       std::vector<char> core(static_cast<std::size_t>(N), 0);
       for (Eigen::Index n : goal_states) core[static_cast<std::size_t>(n)] = 1;
       for (std::size_t i = 0; i < goal.ball.size(); ++i)
@@ -472,8 +468,9 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
       // flat off it, not the level's v̂: the completed s is then z itself (up to scale), which
       // double holds to v ≈ 708 (depth 5: 301), where the v̂ far off (depth 5: 146,903 rows
       // unpack nonpositive) made s span more than that (measured: 189,162 rows unresolved).
-      Eigen::VectorXd v_core = Eigen::VectorXd::Zero(N), z_core = Eigen::VectorXd::Zero(N);
-      std::int64_t core_rows = 0;
+      v_core = Eigen::VectorXd::Zero(N);
+      Eigen::VectorXd z_core = Eigen::VectorXd::Zero(N);
+      core_rows = 0;
       double core_top = 0;
       for (std::size_t i = 0; i < goal.ball.size(); ++i) {
         const Eigen::Index n = goal.ball[i];
@@ -486,45 +483,86 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
       for (Eigen::Index n = 0; n < N; ++n)
         if (z_core[n] == 0) v_core[n] = core_top;
       // A goal state outside the last ball has no value here: the core is then incomplete.
-      bool whole = true;
-      for (Eigen::Index n : goal_states) whole = whole && z_core[n] > 0;
-      if (whole && core_rows > 0) {
-        // The answer does not depend on the guess off the core, only its range and B's scaling
-        // do: rows left unresolved (v beyond what the guess's scale holds) are re-solved in
-        // further rounds balanced by the rows already resolved, until s is within e of constant.
-        FlooredDesirability core_fd;
-        for (int round = 0; round < 6; ++round) {
-          Eigen::VectorXd v_next = v_core;
-          if (round > 0) {
-            // A step of at most 100 per round, so that neighbours' guesses stay within what B's
-            // entries e^{v0_n − v0_m} represent (one unbounded step overflowed B at depth 5).
-            for (Eigen::Index n = 0; n < N; ++n)
-              if (core_fd.z[n] > std::numeric_limits<double>::min())
-                v_next[n] -= std::clamp(std::log(core_fd.z[n]), -100.0, 100.0);
-          }
-          TransitionMatrix B_core;
-          try {
-            B_core = balanced_matrix(P, task, v_next, options.threads);
-          } catch (const InputError&) {  // too steep a guess: keep the previous round, if any
-            if (round == 0) core_fd.floored = N;
-            break;
-          }
-          v_core = std::move(v_next);
-          core_fd = apply_nonpositive_policy(options.nonpositive_policy, B_core,
-                                             Eigen::VectorXd::Ones(N), lambda, z_core, floor);
-          // Done when balanced: nothing unresolved and s within e of constant (the guess was
-          // within 1 of the answer everywhere, so B's entries were moderate).
-          if (core_fd.floored == 0) {
-            const Eigen::ArrayXd log_s = core_fd.z.array().log();
-            if (log_s.maxCoeff() - log_s.minCoeff() <= 1.0) break;
-          }
+      for (Eigen::Index n : goal_states)
+        if (z_core[n] == 0) return false;
+      if (core_rows == 0) return false;
+      // The answer does not depend on the guess off the core, only its range and B's scaling
+      // do: rows left unresolved (v beyond what the guess's scale holds) are re-solved in
+      // further rounds balanced by the rows already resolved. With a Cholesky (P reversible)
+      // every resolved row is accurate to round-off whatever its scale (mmatrix_solver.hpp), so
+      // the rounds stop once nothing is unresolved; with the LU they go on until s is within e
+      // of constant (the guess then within 1 of the answer everywhere, B's entries moderate).
+      const bool cholesky = ops.log_reversibility().size() == N;
+      for (int round = 0; round < 6; ++round) {
+        Eigen::VectorXd v_next = v_core;
+        if (round > 0) {
+          // A step of at most 100 per round, so that neighbours' guesses stay within what B's
+          // entries e^{v0_n − v0_m} represent (one unbounded step overflowed B at depth 5).
+          for (Eigen::Index n = 0; n < N; ++n)
+            if (core_fd.z[n] > std::numeric_limits<double>::min())
+              v_next[n] -= std::clamp(std::log(core_fd.z[n]), -100.0, 100.0);
         }
-        if (core_fd.floored < fd.floored || (options.goal_ball_always && core_fd.floored == 0)) {
-          fd = std::move(core_fd);
-          v0 = v_core;
-          result.message += (result.message.empty() ? "" : "; ") +
-                            std::string("completed from the goal's Dirichlet ball (") +
-                            std::to_string(core_rows) + " core rows)";
+        TransitionMatrix B_core;
+        try {
+          B_core = balanced_matrix(P, task, v_next, options.threads);
+        } catch (const InputError&) {  // too steep a guess: keep the previous round, if any
+          if (round == 0) core_fd.floored = N;
+          break;
+        }
+        v_core = std::move(v_next);
+        core_fd =
+            apply_nonpositive_policy(options.nonpositive_policy, B_core, Eigen::VectorXd::Ones(N),
+                                     lambda, z_core, floor, balanced_log_r(v_core));
+        if (core_fd.floored == 0) {
+          if (cholesky) break;
+          const Eigen::ArrayXd log_s = core_fd.z.array().log();
+          if (log_s.maxCoeff() - log_s.minCoeff() <= 1.0) break;
+        }
+      }
+      return true;
+    };
+    auto use_goal_ball = [&](FlooredDesirability& fd) {
+      fd = std::move(core_fd);
+      v0 = v_core;
+      result.message += (result.message.empty() ? "" : "; ") +
+                        std::string("completed from the goal's Dirichlet ball (") +
+                        std::to_string(core_rows) + " core rows)";
+    };
+
+    FlooredDesirability fd;
+    bool ball_tried = false, done = false;
+    if (options.goal_ball_always && goal_ball_completion()) {
+      ball_tried = true;
+      if (core_fd.floored == 0) {
+        use_goal_ball(fd);
+        done = true;
+      }
+    }
+    if (!done) {
+      const TransitionMatrix B = balanced_matrix(P, task, v0, options.threads);
+      const Eigen::VectorXd log_r_b = balanced_log_r(v0);
+      fd = apply_nonpositive_policy(options.nonpositive_policy, B, Eigen::VectorXd::Ones(N), lambda,
+                                    z_tilde, floor, log_r_b);
+      // A trusted range that leaves rows unresolved (the guess too far below v over a large
+      // region: measured at depth 5, 54,554 of 251,992 re-solved rows came back nonpositive and
+      // the route error rose from 4.2 % to 46 %) is not used: the completion then re-solves only
+      // the nonpositive rows, as without it.
+      if (completion && untrusted > 0 && fd.floored > 0) {
+        FlooredDesirability plain_fd =
+            apply_nonpositive_policy(options.nonpositive_policy, B, Eigen::VectorXd::Ones(N),
+                                     lambda, positive_rows, floor, log_r_b);
+        if (plain_fd.floored < fd.floored) {  // else (the goal's own rows unresolved) keep it
+          fd = std::move(plain_fd);
+          result.message +=
+              (result.message.empty() ? "" : "; ") +
+              std::string("trusted range not used: its completion left rows unresolved");
+        }
+      }
+      // Rows still unresolved (the goal's own among them, where λ̂ I − B_FF is no longer an
+      // M-matrix): the goal-ball completion, kept if it leaves fewer rows unresolved.
+      if (fd.floored > 0 && (ball_tried || goal_ball_completion())) {
+        if (core_fd.floored < fd.floored) {
+          use_goal_ball(fd);
         } else {
           result.message += (result.message.empty() ? "" : "; ") +
                             std::string(

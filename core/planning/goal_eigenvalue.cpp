@@ -2,7 +2,6 @@
 #include "dwplan/planning/goal_eigenvalue.hpp"
 
 #include <Eigen/SparseCore>
-#include <Eigen/UmfPackSupport>
 
 #include <algorithm>
 #include <chrono>
@@ -12,6 +11,7 @@
 #include <sstream>
 
 #include "dwplan/error.hpp"
+#include "dwplan/planning/mmatrix_solver.hpp"
 
 namespace dwplan {
 namespace {
@@ -48,11 +48,11 @@ std::vector<Eigen::Index> breadth_first(const TransitionMatrix& P,
 
 /// The Perron root of A = Q_F P_FF (F = the first m states of `order`) by shifted inverse
 /// iteration from x (the previous ball's vector, padded with its least entry: the new states are
-/// the farthest; empty = all ones); false when the LU fails or the bounds do not meet. x returns
-/// the vector.
+/// the farthest; empty = all ones); false when the factorization fails or the bounds do not
+/// meet. x returns the vector. log_r: P's detailed-balance measure or empty (MMatrixSolver).
 bool dirichlet_root(const TransitionMatrix& P, const Eigen::VectorXd& w,
-                    const std::vector<Eigen::Index>& order, std::int64_t m, double& lambda,
-                    Eigen::VectorXd& x) {
+                    const std::vector<Eigen::Index>& order, std::int64_t m,
+                    const Eigen::VectorXd& log_r, double& lambda, Eigen::VectorXd& x) {
   const Eigen::Index N = P.rows();
   std::vector<Eigen::Index> pos(static_cast<std::size_t>(N), -1);
   for (std::int64_t i = 0; i < m; ++i) pos[static_cast<std::size_t>(order[i])] = i;
@@ -92,6 +92,10 @@ bool dirichlet_root(const TransitionMatrix& P, const Eigen::VectorXd& w,
   // doubling tolerance); next to the root each solve gains ~ (σ − λ₁)/(σ − λ₂) ≈ 1e-7, so a few
   // shifts suffice, and a bracket that stops narrowing (round-off at the ball's tiny rim) ends it.
   double previous_width = std::numeric_limits<double>::infinity();
+  const Eigen::VectorXd log_measure =
+      log_r.size() == N ? bellman_log_measure(
+                              log_r, w, std::vector<Eigen::Index>(order.begin(), order.begin() + m))
+                        : Eigen::VectorXd();
   for (int shift = 0; shift < 12; ++shift) {
     const double sigma = hi * (1 + 1e-10) + 1e-300;  // just above the root: σ I − A nonsingular
     Eigen::SparseMatrix<double> S(m, m);
@@ -99,11 +103,11 @@ bool dirichlet_root(const TransitionMatrix& P, const Eigen::VectorXd& w,
     S *= sigma;
     S -= A;
     S.makeCompressed();
-    Eigen::UmfPackLU<Eigen::SparseMatrix<double>> lu;
-    lu.compute(S);
-    if (lu.info() != Eigen::Success) return false;
+    MMatrixSolver solver;
+    if (!solver.factorize(S, log_measure)) return false;
     for (int k = 0; k < 8; ++k) {
-      x = lu.solve(x);
+      x = solver.solve(x);
+      if (x.size() != m) return false;
       const double top = x.cwiseAbs().maxCoeff();
       if (!(top > 0) || !x.allFinite()) return false;
       x /= top;
@@ -133,7 +137,7 @@ void GoalEigenvalueOptions::validate() const {
 GoalEigenvalue goal_region_eigenvalue(const TransitionMatrix& P, const Eigen::VectorXd& q_weights,
                                       const std::vector<Eigen::Index>& seeds,
                                       const GoalEigenvalueOptions& options,
-                                      const Eigen::VectorXd& start) {
+                                      const Eigen::VectorXd& start, const Eigen::VectorXd& log_r) {
   const auto t0 = std::chrono::steady_clock::now();
   options.validate();
   const Eigen::Index N = P.rows();
@@ -152,6 +156,9 @@ GoalEigenvalue goal_region_eigenvalue(const TransitionMatrix& P, const Eigen::Ve
       start.size() == 0 || (start.size() == N && start.allFinite() && (start.array() >= 0).all()),
       "goal_region_eigenvalue: start has " << start.size() << " entries for " << N
                                            << " states (finite, >= 0) or is empty");
+  DWPLAN_REQUIRE(log_r.size() == 0 || log_r.size() == N, "goal_region_eigenvalue: log_r has "
+                                                             << log_r.size() << " entries for " << N
+                                                             << " states (or is empty)");
   const std::int64_t cap = std::min<std::int64_t>(
       N, std::max<std::int64_t>(options.min_cap, static_cast<std::int64_t>(std::floor(
                                                      options.max_share * static_cast<double>(N)))));
@@ -171,7 +178,7 @@ GoalEigenvalue goal_region_eigenvalue(const TransitionMatrix& P, const Eigen::Ve
   }
   for (;;) {
     double lambda = 0;
-    if (!dirichlet_root(P, q_weights, order, m, lambda, x)) {
+    if (!dirichlet_root(P, q_weights, order, m, log_r, lambda, x)) {
       std::ostringstream msg;
       msg << "the Dirichlet problem on " << m << " states did not converge";
       out.message = msg.str();

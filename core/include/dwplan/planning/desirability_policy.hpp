@@ -14,14 +14,16 @@
 //    below z_floor is re-solved from the linear Bellman equation (eq. lin_Bellman) with the other
 //    entries K held fixed as boundary values:
 //        λ̂ z_F = Q_F (P_FF z_F + P_FK ẑ_K)   ⇔   (λ̂ I − Q_F P_FF) z_F = Q_F P_FK ẑ_K,
-//    one sparse LU (UMFPACK) of size |F|. When λ̂ exceeds the Perron root of Q_F P_FF (always the
-//    case for λ̂ = λ, since a principal submatrix of an irreducible nonnegative matrix has a
-//    smaller Perron root) the matrix is a nonsingular M-matrix and z_F > 0 wherever F is
-//    connected to K. Entries the solve leaves ≤ z_floor or non-finite (a component of F with no
-//    path to K, or λ̂ below that Perron root) fall back to the constant floor and are counted.
-//    Measured on the 2,500-state fractal task (see the closing note of issue 4): RMS v error at
-//    level 4 (820 bases, 770 nonpositive entries) 9.05 → 1.75, level 5 3.44 → 0.48, level 9
-//    3.76 → 0.62; levels without nonpositive entries are unchanged; ≤ 35 ms per call.
+//    one sparse factorization of size |F| (MMatrixSolver, planning/mmatrix_solver.hpp: the
+//    Cholesky of the symmetrized matrix when a detailed-balance measure of P is given, else LU).
+//    When λ̂ exceeds the Perron root of Q_F P_FF (always the case for λ̂ = λ, since a principal
+//    submatrix of an irreducible nonnegative matrix has a smaller Perron root) the matrix is a
+//    nonsingular M-matrix and z_F > 0 wherever F is connected to K. Entries the solve leaves ≤
+//    z_floor or non-finite (a component of F with no path to K, or λ̂ below that Perron root) fall
+//    back to the constant floor and are counted. Measured on the 2,500-state fractal task (see the
+//    closing note of issue 4): RMS v error at level 4 (820 bases, 770 nonpositive entries) 9.05
+//    → 1.75, level 5 3.44 → 0.48, level 9 3.76 → 0.62; levels without nonpositive entries are
+//    unchanged; ≤ 35 ms per call.
 //
 // Either way v̂ = −log ẑ is finite and ≥ 0; never NaN or Inf.
 #include <Eigen/Core>
@@ -62,10 +64,13 @@ FlooredDesirability floor_desirability(const Eigen::VectorXd& z_raw, double z_fl
 
 /// Bellman completion on the chain P with Q = diag(q_weights) (Task::weights()) and the
 /// approximate eigenvalue lambda_hat (> 0). Same requirements as floor_desirability, plus sizes
-/// matching P. Deterministic (serial assembly, UMFPACK solve).
+/// matching P. `log_r`: log of a detailed-balance measure of P (r_n P_nm = r_m P_mn, |X|
+/// entries; detect_reversibility), or empty: with it the solve is a Cholesky (same values to
+/// round-off, ~3× faster at 62,500 states). Deterministic (serial assembly and factorization).
 FlooredDesirability complete_desirability(const TransitionMatrix& P,
                                           const Eigen::VectorXd& q_weights, double lambda_hat,
-                                          const Eigen::VectorXd& z_raw, double z_floor);
+                                          const Eigen::VectorXd& z_raw, double z_floor,
+                                          const Eigen::VectorXd& log_r = Eigen::VectorXd());
 
 /// Bellman completion on F = `region` ∪ {entries below z_floor}: the entries of the region are
 /// re-solved from the linear Bellman equation with every other entry fixed, even where ẑ was
@@ -75,11 +80,13 @@ FlooredDesirability complete_desirability(const TransitionMatrix& P,
 FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
                                              const Eigen::VectorXd& q_weights, double lambda_hat,
                                              const Eigen::VectorXd& z_raw,
-                                             const std::vector<char>& region, double z_floor);
+                                             const std::vector<char>& region, double z_floor,
+                                             const Eigen::VectorXd& log_r = Eigen::VectorXd());
 
 /// Dispatches on `policy`.
 FlooredDesirability apply_nonpositive_policy(NonpositivePolicy policy, const TransitionMatrix& P,
                                              const Eigen::VectorXd& q_weights, double lambda_hat,
-                                             const Eigen::VectorXd& z_raw, double z_floor);
+                                             const Eigen::VectorXd& z_raw, double z_floor,
+                                             const Eigen::VectorXd& log_r = Eigen::VectorXd());
 
 }  // namespace dwplan

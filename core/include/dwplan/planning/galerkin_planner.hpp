@@ -109,6 +109,9 @@ class GalerkinOperators {
   std::uint64_t chain_fingerprint() const { return fingerprint_; }  ///< of P (tree_io.hpp)
   const SparseMatrixD& propagated() const { return propagated_; }   ///< K_l = P Φ_l (|X| × n_l)
   const SparseMatrixD& background() const { return background_; }   ///< A_l = Φ_lᵀ P Φ_l
+  /// log r of P's detailed-balance measure (detect_reversibility), empty when P is not reversible:
+  /// with it the completion's sparse solves are Cholesky factorizations (mmatrix_solver.hpp).
+  const Eigen::VectorXd& log_reversibility() const { return log_r_; }
   double build_seconds() const { return seconds_; }
   /// Φ_l stored by rows (for unpacking ẑ_l = Φ_l w_l row by row).
   const Eigen::SparseMatrix<double, Eigen::RowMajor>& scaling_rows() const { return phi_rows_; }
@@ -125,6 +128,7 @@ class GalerkinOperators {
   std::uint64_t fingerprint_ = 0;
   double seconds_ = 0;
   SparseMatrixD propagated_, background_;
+  Eigen::VectorXd log_r_;
   /// Φ_l and K_l stored by rows, so the rows of a task's region are read without a search.
   Eigen::SparseMatrix<double, Eigen::RowMajor> phi_rows_, propagated_rows_;
 };

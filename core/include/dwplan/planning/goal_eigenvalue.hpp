@@ -70,10 +70,14 @@ struct GoalEigenvalue {
 /// `start` (optional: |X| entries, finite, ≥ 0; e.g. a plan's ẑ) starts the first ball's inverse
 /// iteration from its entries on F (ones where it is 0), so the Collatz–Wielandt shift is close
 /// to the root at once; empty = all ones.
+/// `log_r` (optional: |X| entries): log of P's detailed-balance measure (detect_reversibility);
+/// with it the shifted solves are Cholesky factorizations of the symmetrized σ I − Q_F P_FF
+/// (mmatrix_solver.hpp), the same values to round-off.
 GoalEigenvalue goal_region_eigenvalue(const TransitionMatrix& P, const Eigen::VectorXd& q_weights,
                                       const std::vector<Eigen::Index>& seeds,
                                       const GoalEigenvalueOptions& options = {},
-                                      const Eigen::VectorXd& start = Eigen::VectorXd());
+                                      const Eigen::VectorXd& start = Eigen::VectorXd(),
+                                      const Eigen::VectorXd& log_r = Eigen::VectorXd());
 
 /// The seeds the planners use: the states whose value is within `margin` (≥ 0) of the least,
 /// v_n ≤ min v + margin (v: finite, non-empty; InputError otherwise).

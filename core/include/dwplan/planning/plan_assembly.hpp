@@ -123,12 +123,14 @@ inline Eigen::VectorXd usable_desirability(Eigen::VectorXd z_raw, PlanResult& re
 
 /// Applies the non-positive policy to z_raw (λ ≤ 0 is replaced by 1, as for a failed solve) and
 /// stores ẑ, v̂ and the counts in `out`, a PlanResult or an AugmentedSolution (same field names).
+/// log_r: P's detailed-balance measure for the completion (desirability_policy.hpp), or empty.
 template <class Out>
 void store_desirability(Out& out, NonpositivePolicy policy, const TransitionMatrix& P,
                         const Eigen::VectorXd& q_weights, double lambda,
-                        const Eigen::VectorXd& z_raw, double z_floor) {
-  FlooredDesirability fd =
-      apply_nonpositive_policy(policy, P, q_weights, lambda > 0 ? lambda : 1.0, z_raw, z_floor);
+                        const Eigen::VectorXd& z_raw, double z_floor,
+                        const Eigen::VectorXd& log_r = Eigen::VectorXd()) {
+  FlooredDesirability fd = apply_nonpositive_policy(policy, P, q_weights, lambda > 0 ? lambda : 1.0,
+                                                    z_raw, z_floor, log_r);
   out.z = std::move(fd.z);
   out.v = std::move(fd.v);
   out.nonpositive = fd.nonpositive;
