@@ -18,6 +18,7 @@
 #include "cli_common.hpp"
 #include "dwplan/error.hpp"
 #include "dwplan/io/atomic_output.hpp"
+#include "dwplan/planning/goal_ball_solve.hpp"
 #include "dwplan/planning/linear_operator.hpp"
 #include "dwplan/planning/perron_solvers.hpp"
 #include "problem_options.hpp"
@@ -45,7 +46,9 @@ PerronSolver parse_solver(const std::string& name) {
   if (name == "lanczos") return PerronSolver::lanczos;
   if (name == "shift-invert") return PerronSolver::shift_invert;
   DWPLAN_REQUIRE(
-      false, "--solver " << name << ": expected power, arnoldi, arpack, lanczos or shift-invert");
+      false,
+      "--solver " << name
+                  << ": expected power, arnoldi, arpack, lanczos, shift-invert or goal-ball");
   return PerronSolver::power;  // unreachable
 }
 
@@ -57,7 +60,85 @@ nlohmann::json blas_json(const BlasLibrary& b) {
           {"description", b.describe()}};
 }
 
+// --solver goal-ball (planning/goal_ball_solve.hpp): λ from the goal's Dirichlet balls, every
+// other row from the Bellman equation; no eigensolver over |X|, certified like the balanced
+// solves. --tolerance and --balanced do not apply (it is balanced by construction).
+void run_goal_ball_solve(const SolveCommandOptions& o) {
+  DWPLAN_REQUIRE(o.certificate_tolerance > 0 && std::isfinite(o.certificate_tolerance),
+                 "--certificate-tolerance = " << o.certificate_tolerance << " must be > 0");
+  MemoryGuard guard("dwplan solve", o.common.max_memory);
+  ChainSourceOptions source_options = o.problem.source;
+  source_options.memory_check = [&](const ChainShape& shape) {
+    guard.check(solve_memory(shape, true));
+  };
+  Progress progress({{"chain", 1}, {"solve", 1}}, o.common.quiet);
+  progress.begin("chain", o.problem.source.saved_chain.empty() ? "building" : "reading");
+  const auto chain_start = std::chrono::steady_clock::now();
+  const ChainSource source = load_chain_source(source_options, o.common.threads);
+  const TransitionMatrix& P = source.chain.P;
+  const Task task = make_task(o.problem, source);
+  const double chain_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - chain_start).count();
+  progress.begin("solve", "goal ball, " + std::to_string(P.rows()) + " states");
+  GoalBallOptions options;
+  options.threads = o.common.threads;
+  const GoalBallResult g = goal_ball_solve(P, task, options);
+  progress.end();
+  if (g.goal_states == 0 || g.core_rows == 0)
+    throw std::runtime_error("solver goal-ball: " + g.message + " (nothing written)");
+  const BellmanCertificate certificate = bellman_certificate(P, task, g.v, o.common.threads);
+  const bool certified = g.converged && certificate.max_abs <= o.certificate_tolerance;
+  const OutputDirectory out(o.common.out);
+  const nlohmann::json files = write_value_files(out, g.v, nullptr);
+  const BlasLibrary blas = loaded_blas();
+  const double v_range = g.v.maxCoeff() - g.v.minCoeff();
+  const nlohmann::json summary = {{"command", "solve"},
+                                  {"states", P.rows()},
+                                  {"nnz", P.nonZeros()},
+                                  {"h", task.h},
+                                  {"solver", "goal_ball"},
+                                  {"threads", o.common.threads},
+                                  {"status", certified ? "converged" : "not_converged"},
+                                  {"message", g.message},
+                                  {"lambda", g.lambda},
+                                  {"average_cost", average_cost(g.lambda, task.h)},
+                                  {"goal_states", g.goal_states},
+                                  {"balls", g.balls},
+                                  {"ball_states", g.ball_states},
+                                  {"core_rows", g.core_rows},
+                                  {"rounds", g.rounds},
+                                  {"unresolved", g.unresolved},
+                                  {"factorization", g.method},
+                                  {"eigenvalue_seconds", g.eigenvalue_seconds},
+                                  {"completion_seconds", g.completion_seconds},
+                                  {"seconds", g.seconds},
+                                  {"certificate", to_json(certificate)},
+                                  {"certified", certified},
+                                  {"v_range", v_range},
+                                  {"v_max", g.v.maxCoeff()},
+                                  {"files", files},
+                                  {"blas", blas_json(blas)},
+                                  {"chain_seconds", chain_seconds},
+                                  {"memory", guard.json()},
+                                  {"wall_seconds", elapsed_seconds()}};
+  out.write_text("summary.json", summary.dump(2) + "\n");
+  if (!certified)
+    std::cerr << "dwplan solve: warning: goal ball: " << g.message << ", certificate max |r| "
+              << certificate.max_abs << " (tolerance " << o.certificate_tolerance << ")\n";
+  if (!o.common.quiet) {
+    std::cout << "solve: " << P.rows() << " states, goal ball: lambda " << std::setprecision(12)
+              << g.lambda << std::setprecision(3) << " from " << g.balls << " balls (last "
+              << g.ball_states << " states, " << g.eigenvalue_seconds << " s), " << g.core_rows
+              << " core rows, " << g.rounds << " rounds (" << g.method << ", "
+              << g.completion_seconds << " s), " << g.unresolved << " unresolved\n";
+    std::cout << "  certificate max |r| " << certificate.max_abs << " (rms " << certificate.rms
+              << "), v range " << v_range << "\n";
+    std::cout << "  wrote " << o.common.out << "/{v.csv, log_z.csv, summary.json}\n";
+  }
+}
+
 void run_solve(const SolveCommandOptions& o) {
+  if (o.solver == "goal-ball") return run_goal_ball_solve(o);
   // Every option is checked before any work (a refused run writes nothing).
   const PerronSolver solver = parse_solver(o.solver);
   const BalanceMode mode = parse_balance_mode(o.balanced);
@@ -188,7 +269,8 @@ void add_solve_command(CLI::App& app) {
   add_problem_options(*command, options->problem);
   command
       ->add_option("--solver", options->solver,
-                   "power, arnoldi (Spectra), arpack, lanczos (reversible chains) or shift-invert")
+                   "power, arnoldi (Spectra), arpack, lanczos (reversible chains), shift-invert "
+                   "or goal-ball (no eigensolver over the chain: planning/goal_ball_solve.hpp)")
       ->capture_default_str();
   command
       ->add_option("--tolerance", options->tolerance,

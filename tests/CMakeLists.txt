@@ -89,7 +89,7 @@ endif()
 
 # λ from the Dirichlet problems around the goal (the planners' completion and local regions).
 dwplan_add_test(goal_eigenvalue_tests
-  SOURCES goal_eigenvalue_test.cpp
+  SOURCES goal_eigenvalue_test.cpp goal_ball_solve_test.cpp
   LIBS dwplan_planning)
 
 # The local Bellman region on a global value, balanced (global + local on the localized tree).

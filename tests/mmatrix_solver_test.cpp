@@ -17,14 +17,14 @@ namespace dwplan {
 namespace {
 
 struct Problem {
-  Eigen::SparseMatrix<double> M;  // λ I − Q_F P_FF
-  Eigen::VectorXd b;              // Q_F P_FK 1_K
-  Eigen::VectorXd log_measure;    // log r_F − log q_F
+  MMatrixSolver::RowMatrix M;   // λ I − Q_F P_FF
+  Eigen::VectorXd b;            // Q_F P_FK 1_K
+  Eigen::VectorXd log_measure;  // log r_F − log q_F
 };
 
 // F = every state but the first `known`; λ and q as given (q_n = e^{−h q}).
-Problem bellman_problem(const TransitionMatrix& P, const Eigen::VectorXd& r, const Eigen::VectorXd& w,
-                        double lambda, int known) {
+Problem bellman_problem(const TransitionMatrix& P, const Eigen::VectorXd& r,
+                        const Eigen::VectorXd& w, double lambda, int known) {
   const int n = static_cast<int>(P.rows()), m = n - known;
   Problem p;
   std::vector<Eigen::Triplet<double>> t;
@@ -146,7 +146,7 @@ TEST(MMatrixSolver, TheCompletionWithAMeasureEqualsTheLUCompletion) {
 }
 
 TEST(MMatrixSolver, AMeasureOfTheWrongSizeIsAnInputError) {
-  Eigen::SparseMatrix<double> M(3, 3);
+  MMatrixSolver::RowMatrix M(3, 3);
   M.setIdentity();
   MMatrixSolver solver;
   EXPECT_THROW(solver.factorize(M, Eigen::VectorXd::Zero(2)), InputError);

@@ -5,6 +5,6 @@ dwplan_add_component(dwplan_planning
           lanczos_solver.cpp shift_invert_solver.cpp planning_metrics.cpp multiscale_planner.cpp
           desirability_policy.cpp bellman_certificate.cpp balanced_solve.cpp
           galerkin_operators.cpp galerkin_pencil.cpp galerkin_planner.cpp galerkin_balancing.cpp
-          goal_eigenvalue.cpp mmatrix_solver.cpp
+          goal_eigenvalue.cpp mmatrix_solver.cpp goal_ball_solve.cpp
   DEPENDS dwplan_tree dwplan_chain Eigen3::Eigen TBB::tbb Spectra::Spectra SuiteSparse::UMFPACK
           PkgConfig::ARPACK)

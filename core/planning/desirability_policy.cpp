@@ -97,30 +97,58 @@ FlooredDesirability complete_desirability_on(const TransitionMatrix& P,
     return out;
   }
   if (m > 0) {
-    // (λ̂ I − Q_F P_FF) z_F = Q_F P_FK ẑ_K.
-    std::vector<Eigen::Triplet<double>> entries;
+    // (λ̂ I − Q_F P_FF) z_F = Q_F P_FK ẑ_K, assembled by rows straight into compressed storage
+    // (positions are increasing in n, so each row's columns come sorted; the diagonal λ̂ − a_nn
+    // is summed in the order setFromTriplets would).
+    MMatrixSolver::RowMatrix A(m, m);
+    {
+      Eigen::Index capacity = m;
+      for (Eigen::Index n : rows) capacity += P.outerIndexPtr()[n + 1] - P.outerIndexPtr()[n];
+      A.resizeNonZeros(capacity);
+    }
+    int* const outer = A.outerIndexPtr();
+    int* const inner = A.innerIndexPtr();
+    double* const values = A.valuePtr();
+    int at = 0;
+    outer[0] = 0;
     Eigen::VectorXd rhs = Eigen::VectorXd::Zero(m);
     for (Eigen::Index n = 0; n < N; ++n) {
       const Eigen::Index row = position[static_cast<std::size_t>(n)];
       if (row < 0) continue;
-      entries.emplace_back(row, row, lambda_hat);
+      bool diagonal = false;
       for (TransitionMatrix::InnerIterator it(P, n); it; ++it) {
         const Eigen::Index col = position[static_cast<std::size_t>(it.index())];
         const double a = q_weights[n] * it.value();
-        if (col >= 0)
-          entries.emplace_back(row, col, -a);
-        else
+        if (col < 0) {
           rhs[row] += a * out.z[it.index()];
+          continue;
+        }
+        if (!diagonal && col >= row) {
+          diagonal = true;
+          inner[at] = static_cast<int>(row);
+          values[at] = lambda_hat;
+          if (col == row) {
+            values[at++] += -a;
+            continue;
+          }
+          ++at;
+        }
+        inner[at] = static_cast<int>(col);
+        values[at++] = -a;
       }
+      if (!diagonal) {
+        inner[at] = static_cast<int>(row);
+        values[at++] = lambda_hat;
+      }
+      outer[row + 1] = at;
     }
-    Eigen::SparseMatrix<double> A(m, m);
-    A.setFromTriplets(entries.begin(), entries.end());
-    A.makeCompressed();
+    A.resizeNonZeros(at);
     MMatrixSolver solver;
     Eigen::VectorXd zF;
     const Eigen::VectorXd log_measure =
         log_r.size() == N ? bellman_log_measure(log_r, q_weights, rows) : Eigen::VectorXd();
-    if (solver.factorize(A, log_measure)) zF = solver.solve(rhs);
+    if (solver.factorize(std::move(A), log_measure)) zF = solver.solve(rhs);
+    out.method = solver.method();
     for (Eigen::Index n = 0; n < N; ++n) {
       const Eigen::Index row = position[static_cast<std::size_t>(n)];
       if (row < 0) continue;

@@ -13,6 +13,7 @@
 #include "dwplan/error.hpp"
 #include "dwplan/kernels/parallel.hpp"
 #include "dwplan/planning/balanced_solve.hpp"
+#include "dwplan/planning/goal_ball_solve.hpp"
 #include "dwplan/planning/plan_assembly.hpp"
 #include "galerkin_balancing.hpp"
 #include "galerkin_products.hpp"
@@ -313,13 +314,7 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
   // reliable: measured on the depth-4 task room86, every goal-disk row of the balanced room-level
   // plan unpacks to a nonpositive sum, and the rule "positive rows with v̂ ≤ min v̂ + 1" found no
   // seed, leaving λ̂ off by 5e-4: route error 162 % of the v range, 8.2 % with these seeds.)
-  std::vector<Eigen::Index> goal_states;
-  {
-    const double top = weights.maxCoeff();
-    for (Eigen::Index n = 0; n < N; ++n)
-      if (weights[n] >= top * (1 - 1e-12)) goal_states.push_back(n);
-    if (static_cast<Eigen::Index>(goal_states.size()) == N) goal_states.clear();
-  }
+  const std::vector<Eigen::Index> goal_states = least_cost_states(weights);
   GoalEigenvalue goal;  // the last Dirichlet ball, for the goal-ball completion below
   auto use_goal_eigenvalue = [&](std::vector<Eigen::Index> seeds, const Eigen::VectorXd& z_start) {
     if (!goal_states.empty()) seeds = goal_states;
@@ -449,91 +444,30 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
     const double lambda = result.lambda > 0 ? result.lambda : 1.0;
     const double floor = completion ? std::numeric_limits<double>::min() : options.z_floor;
 
-    // The completion from the goal's Dirichlet ball (GalerkinPlannerOptions::goal_ball_always):
-    // every row re-solved from the ball's core. Outside the core no state has the goal's cost,
-    // so B_FF's rows sum to at most e^{−h q} < λ there and that completion is well posed.
-    // Returns false (nothing tried) when there is no usable ball; else core_fd and v_core hold
-    // its result and core_rows the core's size.
-    FlooredDesirability core_fd;
-    Eigen::VectorXd v_core;
-    std::int64_t core_rows = 0;
+    // The completion from the goal's Dirichlet ball (GalerkinPlannerOptions::goal_ball_always;
+    // goal_ball_solve.hpp): every row re-solved from the ball's core.
+    GoalBallCompletion ball;
     auto goal_ball_completion = [&]() -> bool {
-      if (!completion || !goal.converged || goal.ball.empty()) return false;
-      std::vector<char> core(static_cast<std::size_t>(N), 0);
-      for (Eigen::Index n : goal_states) core[static_cast<std::size_t>(n)] = 1;
-      for (std::size_t i = 0; i < goal.ball.size(); ++i)
-        if (goal.perron[static_cast<Eigen::Index>(i)] >= std::exp(-1.0))
-          core[static_cast<std::size_t>(goal.ball[i])] = 1;
-      // The guess: v = −log of the Perron vector on the core (the known rows, s = 1 there) and
-      // flat off it, not the level's v̂: the completed s is then z itself (up to scale), which
-      // double holds to v ≈ 708 (depth 5: 301), where the v̂ far off (depth 5: 146,903 rows
-      // unpack nonpositive) made s span more than that (measured: 189,162 rows unresolved).
-      v_core = Eigen::VectorXd::Zero(N);
-      Eigen::VectorXd z_core = Eigen::VectorXd::Zero(N);
-      core_rows = 0;
-      double core_top = 0;
-      for (std::size_t i = 0; i < goal.ball.size(); ++i) {
-        const Eigen::Index n = goal.ball[i];
-        if (!core[static_cast<std::size_t>(n)]) continue;
-        v_core[n] = -std::log(goal.perron[static_cast<Eigen::Index>(i)]);
-        core_top = std::max(core_top, v_core[n]);
-        z_core[n] = 1;
-        ++core_rows;
-      }
-      for (Eigen::Index n = 0; n < N; ++n)
-        if (z_core[n] == 0) v_core[n] = core_top;
-      // A goal state outside the last ball has no value here: the core is then incomplete.
-      for (Eigen::Index n : goal_states)
-        if (z_core[n] == 0) return false;
-      if (core_rows == 0) return false;
-      // The answer does not depend on the guess off the core, only its range and B's scaling
-      // do: rows left unresolved (v beyond what the guess's scale holds) are re-solved in
-      // further rounds balanced by the rows already resolved. With a Cholesky (P reversible)
-      // every resolved row is accurate to round-off whatever its scale (mmatrix_solver.hpp), so
-      // the rounds stop once nothing is unresolved; with the LU they go on until s is within e
-      // of constant (the guess then within 1 of the answer everywhere, B's entries moderate).
-      const bool cholesky = ops.log_reversibility().size() == N;
-      for (int round = 0; round < 6; ++round) {
-        Eigen::VectorXd v_next = v_core;
-        if (round > 0) {
-          // A step of at most 100 per round, so that neighbours' guesses stay within what B's
-          // entries e^{v0_n − v0_m} represent (one unbounded step overflowed B at depth 5).
-          for (Eigen::Index n = 0; n < N; ++n)
-            if (core_fd.z[n] > std::numeric_limits<double>::min())
-              v_next[n] -= std::clamp(std::log(core_fd.z[n]), -100.0, 100.0);
-        }
-        TransitionMatrix B_core;
-        try {
-          B_core = balanced_matrix(P, task, v_next, options.threads);
-        } catch (const InputError&) {  // too steep a guess: keep the previous round, if any
-          if (round == 0) core_fd.floored = N;
-          break;
-        }
-        v_core = std::move(v_next);
-        core_fd =
-            apply_nonpositive_policy(options.nonpositive_policy, B_core, Eigen::VectorXd::Ones(N),
-                                     lambda, z_core, floor, balanced_log_r(v_core));
-        if (core_fd.floored == 0) {
-          if (cholesky) break;
-          const Eigen::ArrayXd log_s = core_fd.z.array().log();
-          if (log_s.maxCoeff() - log_s.minCoeff() <= 1.0) break;
-        }
-      }
-      return true;
+      if (!completion) return false;
+      GoalBallOptions go;
+      go.threads = options.threads;
+      ball =
+          complete_from_goal_ball(P, task, lambda, goal, goal_states, ops.log_reversibility(), go);
+      return ball.tried;
     };
     auto use_goal_ball = [&](FlooredDesirability& fd) {
-      fd = std::move(core_fd);
-      v0 = v_core;
+      fd = std::move(ball.ratio);
+      v0 = ball.guess;
       result.message += (result.message.empty() ? "" : "; ") +
                         std::string("completed from the goal's Dirichlet ball (") +
-                        std::to_string(core_rows) + " core rows)";
+                        std::to_string(ball.core_rows) + " core rows)";
     };
 
     FlooredDesirability fd;
     bool ball_tried = false, done = false;
     if (options.goal_ball_always && goal_ball_completion()) {
       ball_tried = true;
-      if (core_fd.floored == 0) {
+      if (ball.ratio.floored == 0) {
         use_goal_ball(fd);
         done = true;
       }
@@ -561,14 +495,14 @@ PlanResult plan_galerkin(const LocalizedTree& tree, const GalerkinOperators& ops
       // Rows still unresolved (the goal's own among them, where λ̂ I − B_FF is no longer an
       // M-matrix): the goal-ball completion, kept if it leaves fewer rows unresolved.
       if (fd.floored > 0 && (ball_tried || goal_ball_completion())) {
-        if (core_fd.floored < fd.floored) {
+        if (ball.ratio.floored < fd.floored) {
           use_goal_ball(fd);
         } else {
           result.message += (result.message.empty() ? "" : "; ") +
                             std::string(
                                 "completion from the goal's Dirichlet ball not used: it "
                                 "left ") +
-                            std::to_string(core_fd.floored) + " rows unresolved";
+                            std::to_string(ball.ratio.floored) + " rows unresolved";
         }
       }
     }

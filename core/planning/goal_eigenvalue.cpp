@@ -64,7 +64,7 @@ bool dirichlet_root(const TransitionMatrix& P, const Eigen::VectorXd& w,
       if (c >= 0 && it.value() != 0) t.emplace_back(i, c, w[n] * it.value());
     }
   }
-  Eigen::SparseMatrix<double> A(m, m);
+  MMatrixSolver::RowMatrix A(m, m);
   A.setFromTriplets(t.begin(), t.end());
   A.makeCompressed();
   if (x.size() == 0) {
@@ -98,13 +98,13 @@ bool dirichlet_root(const TransitionMatrix& P, const Eigen::VectorXd& w,
                         : Eigen::VectorXd();
   for (int shift = 0; shift < 12; ++shift) {
     const double sigma = hi * (1 + 1e-10) + 1e-300;  // just above the root: σ I − A nonsingular
-    Eigen::SparseMatrix<double> S(m, m);
+    MMatrixSolver::RowMatrix S(m, m);
     S.setIdentity();
     S *= sigma;
     S -= A;
     S.makeCompressed();
     MMatrixSolver solver;
-    if (!solver.factorize(S, log_measure)) return false;
+    if (!solver.factorize(std::move(S), log_measure)) return false;
     for (int k = 0; k < 8; ++k) {
       x = solver.solve(x);
       if (x.size() != m) return false;

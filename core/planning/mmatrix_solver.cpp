@@ -5,7 +5,6 @@
 #include <Eigen/UmfPackSupport>
 
 #include <cmath>
-#include <vector>
 
 #include "dwplan/error.hpp"
 
@@ -13,6 +12,7 @@ namespace dwplan {
 namespace {
 
 using ColMatrix = Eigen::SparseMatrix<double>;
+using RowMatrix = MMatrixSolver::RowMatrix;
 
 // The centred log μ may span this much either way: S's entries μ_n M_nm and the Cholesky
 // factor's products stay inside double's range (e^{±709}) with room for M's own entries.
@@ -20,24 +20,25 @@ constexpr double kMaxLogMeasure = 650;
 constexpr double kRowTolerance = 1e-9;
 
 // |M x − b|_n ≤ kRowTolerance (|M| |x| + |b|)_n for every row, all finite.
-bool rows_check(const ColMatrix& M, const Eigen::VectorXd& x, const Eigen::VectorXd& b) {
+bool rows_check(const RowMatrix& M, const Eigen::VectorXd& x, const Eigen::VectorXd& b) {
   if (x.size() != M.cols() || !x.allFinite()) return false;
-  Eigen::VectorXd residual = -b, scale = b.cwiseAbs();
-  for (Eigen::Index c = 0; c < M.outerSize(); ++c)
-    for (ColMatrix::InnerIterator it(M, c); it; ++it) {
-      residual[it.row()] += it.value() * x[c];
-      scale[it.row()] += std::abs(it.value() * x[c]);
+  for (Eigen::Index n = 0; n < M.outerSize(); ++n) {
+    double residual = -b[n], scale = std::abs(b[n]);
+    for (RowMatrix::InnerIterator it(M, n); it; ++it) {
+      residual += it.value() * x[it.col()];
+      scale += std::abs(it.value() * x[it.col()]);
     }
-  for (Eigen::Index n = 0; n < residual.size(); ++n)
-    if (!(std::abs(residual[n]) <= kRowTolerance * scale[n])) return false;
+    if (!(std::abs(residual) <= kRowTolerance * scale)) return false;
+  }
   return true;
 }
 
 }  // namespace
 
 struct MMatrixSolver::Impl {
-  ColMatrix M;                 // UmfPackLU reads the matrix again in solve(): keep it alive
-  Eigen::VectorXd measure;     // μ, centred (empty: no symmetric path)
+  RowMatrix M;              // by rows, as assembled
+  ColMatrix M_columns;      // for the LU only (UmfPackLU reads it again in solve(): kept alive)
+  Eigen::VectorXd measure;  // μ, centred (empty: no symmetric path)
   Eigen::CholmodSimplicialLLT<ColMatrix, Eigen::Lower> cholesky;
   Eigen::UmfPackLU<ColMatrix> lu;
   bool cholesky_ok = false, lu_done = false, lu_ok = false;
@@ -45,7 +46,8 @@ struct MMatrixSolver::Impl {
 
   bool factorize_lu() {
     if (!lu_done) {
-      lu.compute(M);
+      M_columns = M;
+      lu.compute(M_columns);
       lu_done = true;
       lu_ok = lu.info() == Eigen::Success;
     }
@@ -56,28 +58,41 @@ struct MMatrixSolver::Impl {
 MMatrixSolver::MMatrixSolver() : impl_(std::make_unique<Impl>()) {}
 MMatrixSolver::~MMatrixSolver() = default;
 
-bool MMatrixSolver::factorize(const Eigen::SparseMatrix<double>& M,
-                              const Eigen::VectorXd& log_measure) {
+bool MMatrixSolver::factorize(const RowMatrix& M, const Eigen::VectorXd& log_measure) {
+  RowMatrix copy = M;
+  return factorize(std::move(copy), log_measure);
+}
+
+bool MMatrixSolver::factorize(RowMatrix&& M, const Eigen::VectorXd& log_measure) {
   DWPLAN_REQUIRE(M.rows() == M.cols(), "MMatrixSolver: M is " << M.rows() << " x " << M.cols());
   DWPLAN_REQUIRE(log_measure.size() == 0 || log_measure.size() == M.rows(),
                  "MMatrixSolver: the measure has " << log_measure.size() << " entries for "
                                                    << M.rows() << " rows");
   impl_ = std::make_unique<Impl>();
   Impl& s = *impl_;
-  s.M = M;
+  s.M.swap(M);  // Eigen 3.4's SparseMatrix has no move constructor: swap, not copy
   s.M.makeCompressed();
   if (log_measure.size() > 0 && log_measure.allFinite()) {
     const double centre = 0.5 * (log_measure.maxCoeff() + log_measure.minCoeff());
     if (log_measure.maxCoeff() - centre <= kMaxLogMeasure) {
       s.measure = (log_measure.array() - centre).exp().matrix();
-      // S = diag(μ) M, its lower triangle (column c, rows ≥ c); the upper is its mirror.
-      std::vector<Eigen::Triplet<double>> lower;
-      lower.reserve(static_cast<std::size_t>(s.M.nonZeros() / 2 + s.M.rows()));
-      for (Eigen::Index c = 0; c < s.M.outerSize(); ++c)
-        for (ColMatrix::InnerIterator it(s.M, c); it; ++it)
-          if (it.row() >= c) lower.emplace_back(it.row(), c, s.measure[it.row()] * it.value());
-      ColMatrix S(s.M.rows(), s.M.cols());
-      S.setFromTriplets(lower.begin(), lower.end());
+      // The lower triangle of S = diag(μ) M by columns is its upper triangle by rows (S is
+      // symmetric): column c holds S_cr = μ_c M_cr for r ≥ c, read from M's row c directly.
+      const Eigen::Index m = s.M.rows();
+      ColMatrix S(m, m);
+      S.resizeNonZeros(s.M.nonZeros());
+      Eigen::Index at = 0;
+      S.outerIndexPtr()[0] = 0;
+      for (Eigen::Index c = 0; c < m; ++c) {
+        for (RowMatrix::InnerIterator it(s.M, c); it; ++it) {
+          if (it.col() < c) continue;
+          S.innerIndexPtr()[at] = static_cast<int>(it.col());
+          S.valuePtr()[at] = s.measure[c] * it.value();
+          ++at;
+        }
+        S.outerIndexPtr()[c + 1] = static_cast<int>(at);
+      }
+      S.resizeNonZeros(at);
       s.cholesky.cholmod().print = 0;  // a matrix that is not positive definite is expected: the LU
       s.cholesky.compute(S);
       s.cholesky_ok = s.cholesky.info() == Eigen::Success;
@@ -116,8 +131,7 @@ Eigen::VectorXd bellman_log_measure(const Eigen::VectorXd& log_r, const Eigen::V
   Eigen::VectorXd out(static_cast<Eigen::Index>(rows.size()));
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const Eigen::Index n = rows[i];
-    DWPLAN_REQUIRE(n >= 0 && n < log_r.size(), "bellman_log_measure: row " << n
-                                                                           << " out of range");
+    DWPLAN_REQUIRE(n >= 0 && n < log_r.size(), "bellman_log_measure: row " << n << " out of range");
     out[static_cast<Eigen::Index>(i)] = log_r[n] - std::log(q_weights[n]);
   }
   return out;

@@ -48,6 +48,7 @@ struct FlooredDesirability {
   std::int64_t nonpositive = 0;  ///< entries of the raw vector that were ≤ 0
   std::int64_t floored = 0;      ///< entries left at the constant floor
   std::int64_t completed = 0;    ///< entries re-solved by the Bellman completion
+  const char* method = "";       ///< the completion's factorization (MMatrixSolver::method)
 };
 
 /// The common first step: the sign fix (Σ ẑ > 0) and scaling to max ẑ = 1. InputError unless

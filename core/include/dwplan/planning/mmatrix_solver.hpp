@@ -22,20 +22,24 @@
 #include <Eigen/SparseCore>
 
 #include <memory>
+#include <vector>
 
 namespace dwplan {
 
 class MMatrixSolver {
  public:
+  using RowMatrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;  ///< M by rows, as assembled
   MMatrixSolver();
   ~MMatrixSolver();
   MMatrixSolver(const MMatrixSolver&) = delete;
   MMatrixSolver& operator=(const MMatrixSolver&) = delete;
 
-  /// Factorizes M (square, column-major; a copy is kept). `log_measure`: log μ with μ_n M_nm =
-  /// μ_m M_mn for every off-diagonal entry (M's size), or empty for none: the Cholesky of
-  /// diag(μ) M is tried first. false when neither factorization succeeds.
-  bool factorize(const Eigen::SparseMatrix<double>& M, const Eigen::VectorXd& log_measure = {});
+  /// Factorizes M (square, stored by rows; moved in, or copied by the const overload).
+  /// `log_measure`: log μ with μ_n M_nm = μ_m M_mn for every off-diagonal entry (M's size), or
+  /// empty for none: the Cholesky of diag(μ) M is tried first. false when neither factorization
+  /// succeeds.
+  bool factorize(RowMatrix&& M, const Eigen::VectorXd& log_measure = {});
+  bool factorize(const RowMatrix& M, const Eigen::VectorXd& log_measure = {});
 
   /// x = M⁻¹ b (after a successful factorize). A symmetric solve that fails its row check is
   /// redone by the LU (factorized then, once); an empty vector when that LU fails too.
