@@ -119,8 +119,9 @@ nlohmann::json plan_task(const PlanContext& c, const PlanTask& t, const std::str
   go.dense_max_size = r.dense_max_size;
   go.nonpositive_policy = r.nonpositive_policy;
   go.threads = r.common.threads;
-  go.balanced = r.balance == BalanceMode::on ||
+  go.balanced = r.goal_ball || r.balance == BalanceMode::on ||
                 (r.balance == BalanceMode::automatic && (!reference || reference->balanced));
+  go.goal_ball_always = r.goal_ball;  // a completion of the balanced plan (checked by the caller)
   go.validate(c.tree, level);
 
   const auto t0 = std::chrono::steady_clock::now();
@@ -141,6 +142,7 @@ nlohmann::json plan_task(const PlanContext& c, const PlanTask& t, const std::str
                               {"lambda", plan.lambda},
                               {"average_cost", average_cost(plan.lambda, task.h)},
                               {"balanced", go.balanced},
+                              {"goal_ball", go.goal_ball_always},
                               {"nonpositive_policy", to_string(go.nonpositive_policy)},
                               {"nonpositive", plan.nonpositive},
                               {"floored", plan.floored},

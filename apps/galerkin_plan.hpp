@@ -56,6 +56,7 @@ struct GalerkinPlanRequest {
   std::int64_t dense_max_size = 400;
   NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;
   std::vector<int> write_levels;  ///< empty or {l}: only level l has a v̂ on this tree
+  bool goal_ball = false;         ///< --goal-ball: GalerkinPlannerOptions::goal_ball_always
 };
 
 /// Runs the request (InputError for bad options or files; nothing is written before the plan).

@@ -45,6 +45,7 @@ struct PlanCommandOptions {
   double stationary_share = 0;          ///< > 0: also the stationary refinement of the level-l plan
   std::string reference = "exact";      ///< "exact" or "none" (localized tree only)
   std::vector<std::string> task_files;  ///< --tasks (localized tree only)
+  bool goal_ball = false;               ///< --goal-ball (localized tree, balanced only)
   CLI::Option* level_option = nullptr;  ///< whether --level was given
   CLI::Option* solver_option = nullptr;
 };
@@ -57,6 +58,8 @@ void run_localized_plan(const PlanCommandOptions& o) {
                  "--solver applies to the orthonormal tree's levels; the localized tree's "
                  "Galerkin pencils pick their solver per level (--tree "
                      << o.tree_file << " holds a localized tree)");
+  DWPLAN_REQUIRE(!o.goal_ball || o.balanced != "off",
+                 "--goal-ball completes the balanced plan: it cannot run with --balanced off");
   GalerkinPlanRequest r;
   r.common = o.common;
   r.problem = o.problem;
@@ -70,6 +73,7 @@ void run_localized_plan(const PlanCommandOptions& o) {
   r.dense_max_size = o.planner.dense_max_size;
   r.nonpositive_policy = parse_nonpositive_policy(o.nonpositive_policy.c_str());
   r.write_levels = o.write_levels;
+  r.goal_ball = o.goal_ball;
   run_galerkin_plan(r);
 }
 
@@ -125,6 +129,12 @@ void run_plan(PlanCommandOptions o) {
   const BalanceMode balance_mode = parse_balance_mode(o.balanced);
   if (!o.tree_file.empty() && tree_file_basis(o.tree_file) == TreeBasis::localized)
     return run_localized_plan(o);
+  DWPLAN_REQUIRE(
+      !o.goal_ball,
+      "--goal-ball needs a localized tree (--tree FILE from `dwplan "
+      "tree`): "
+          << (o.tree_file.empty() ? std::string("no --tree was given")
+                                  : "--tree " + o.tree_file + " holds an orthonormal one"));
   DWPLAN_REQUIRE(
       o.task_files.empty(),
       "--tasks needs a localized tree (--tree FILE from `dwplan tree`): "
@@ -289,6 +299,10 @@ void add_plan_command(CLI::App& app) {
                    "writes DIR/task_<k>/, DIR/summary.json lists them")
       ->expected(1, -1);
   add_balanced_option(*command, options->balanced);
+  command->add_flag("--goal-ball", options->goal_ball,
+                    "Localized tree, balanced: complete every row from the goal's Dirichlet ball "
+                    "(GalerkinPlannerOptions::goal_ball_always): the full-resolution values at the "
+                    "cost of one sparse factorization over the states");
   command->add_option("--eps", options->tree.precision, "Tree QR precision epsilon")
       ->capture_default_str();
   command->add_option("--engine", options->engine, "Tree QR engine: gram-schmidt or spqr")

@@ -84,7 +84,13 @@ void run_goal_ball_solve(const SolveCommandOptions& o) {
   options.threads = o.common.threads;
   const GoalBallResult g = goal_ball_solve(P, task, options);
   progress.end();
-  if (g.goal_states == 0 || g.core_rows == 0)
+  // A task without a goal is a bad input (exit 2); a ball that fails is a numerical failure.
+  DWPLAN_REQUIRE(g.goal_states > 0,
+                 "--solver goal-ball: "
+                     << g.message << " (task "
+                     << (o.problem.task_file.empty() ? std::string("default") : o.problem.task_file)
+                     << "; nothing written)");
+  if (g.core_rows == 0)
     throw std::runtime_error("solver goal-ball: " + g.message + " (nothing written)");
   const BellmanCertificate certificate = bellman_certificate(P, task, g.v, o.common.threads);
   const bool certified = g.converged && certificate.max_abs <= o.certificate_tolerance;

@@ -45,6 +45,8 @@
 #include "dwplan/chain/dynamics.hpp"
 #include "dwplan/chain/markov_chain.hpp"
 #include "dwplan/planning/balanced_solve.hpp"
+#include "dwplan/planning/bellman_certificate.hpp"
+#include "dwplan/planning/goal_ball_solve.hpp"
 #include "dwplan/planning/perron_solvers.hpp"
 #include "dwplan/planning/planning_metrics.hpp"
 #include "dwplan/planning/task.hpp"
@@ -335,6 +337,54 @@ void BM_Baseline(benchmark::State& state, int depth, PerronSolver solver) {
   f.results["baseline/" + std::string(to_string(solver))] = outs;
 }
 
+/// The full-resolution solve from the goal's Dirichlet ball (planning/goal_ball_solve.hpp): no
+/// eigensolver over |X| and no tree; certified by the log-form Bellman residual. Not one of the
+/// issue's eigensolver baselines (it needs a goal), reported beside them: the detailed-balance
+/// measure once per chain (reversibility_s), then per task the balls and one Cholesky.
+void BM_GoalBall(benchmark::State& state, int depth) {
+  Fixture& f = *fixtures().at(depth);
+  references(f);
+  const auto t0 = std::chrono::steady_clock::now();
+  const ReversibilityCheck check = detect_reversibility(f.chain.P);
+  const double reversibility_seconds = since(t0);
+  const Eigen::VectorXd log_r =
+      check.reversible ? Eigen::VectorXd(check.r.array().log()) : Eigen::VectorXd();
+  std::vector<Outcome> outs;
+  double certificate_max = 0, eigenvalue_s = 0, completion_s = 0;
+  for (auto _ : state) {
+    for (std::size_t k = 0; k < f.tasks.size(); ++k) {
+      GoalBallOptions go;
+      go.threads = threads();
+      const GoalBallResult g = goal_ball_solve(f.chain.P, f.lmdp[k], go, log_r);
+      Outcome o;
+      o.seconds = g.seconds;
+      o.task = f.tasks[k].name;
+      o.converged = g.converged;
+      o.completed = f.chain.P.rows() - g.core_rows;
+      if (!g.converged) o.message = g.message;
+      const BellmanCertificate c = bellman_certificate(f.chain.P, f.lmdp[k], g.v, threads());
+      certificate_max = std::max(certificate_max, c.max_abs);
+      eigenvalue_s += g.eigenvalue_seconds;
+      completion_s += g.completion_seconds;
+      score(f, k, g.lambda, g.v, o);
+      record(f, "goal_ball", g.method, o,
+             {{"certificate_max", c.max_abs},
+              {"balls", g.balls},
+              {"ball_states", g.ball_states},
+              {"core_rows", g.core_rows},
+              {"rounds", g.rounds}});
+      outs.push_back(std::move(o));
+    }
+    state.SetIterationTime(set_counters(state, outs));
+  }
+  const double n = static_cast<double>(std::max<std::size_t>(f.tasks.size(), 1));
+  state.counters["reversibility_s"] = reversibility_seconds;
+  state.counters["cert_max"] = certificate_max;
+  state.counters["goal_lambda_s"] = eigenvalue_s / n;
+  state.counters["completion_s"] = completion_s / n;
+  f.results["goal_ball"] = outs;
+}
+
 #if DWPLAN_SCALE_PLANNER
 /// (a) the first level with n_j ≤ 2 × rooms; (b) the level with n_j nearest 4 × rooms.
 void choose_levels(Fixture& f) {
@@ -514,6 +564,11 @@ void BM_Summary(benchmark::State& state, int depth) {
               {"baseline", fastest},
               {"baseline_seconds_per_task", fastest_mean},
               {"baseline_all_tasks_seconds", baseline_all}};
+  if (const auto gb = f.results.find("goal_ball"); gb != f.results.end() && !gb->second.empty()) {
+    const double mean = total_seconds(gb->second) / static_cast<double>(gb->second.size());
+    state.counters["speedup_goal_ball"] = fastest_mean / mean;
+    row["speedup_goal_ball"] = fastest_mean / mean;
+  }
 #if DWPLAN_SCALE_PLANNER
   for (const std::string& tag : planner_rows()) {
     const auto it = f.results.find("planner/" + tag);
@@ -573,6 +628,7 @@ int main(int argc, char** argv) {
       once(benchmark::RegisterBenchmark(("BM_Baseline/" + d + "/" + to_string(s)).c_str(),
                                         BM_Baseline, depth, s));
 #if DWPLAN_SCALE_PLANNER
+    once(benchmark::RegisterBenchmark(("BM_GoalBall/" + d).c_str(), BM_GoalBall, depth));
     once(benchmark::RegisterBenchmark(("BM_TreeBuild/" + d).c_str(), BM_TreeBuild, depth));
     for (const std::string& tag : planner_rows())
       once(benchmark::RegisterBenchmark(("BM_Planner/" + d + "/" + tag).c_str(), BM_Planner, depth,

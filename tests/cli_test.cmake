@@ -289,6 +289,23 @@ if(NOT steep_balanced_on STREQUAL "ON" OR NOT steep_status_on STREQUAL "converge
                       "${steep_cert_off}/${steep_cert_auto}, v range ${steep_range_on}/"
                       "${steep_range_off}/${steep_range_auto}, status ${steep_status_on}")
 endif()
+# --solver goal-ball (planning/goal_ball_solve.hpp) on the same steep task: certified without an
+# eigensolver over the chain, the balanced solve's v range, no z.csv (v spans beyond its range).
+run_dwplan(0 out err solve --chain ${WORK}/small --depth 1 --samples-per-room 60
+           --task ${WORK}/steep_task.json --solver goal-ball --out ${WORK}/solve_goal_ball)
+expect_files(${WORK}/solve_goal_ball v.csv log_z.csv summary.json)
+expect_finite_column(${WORK}/solve_goal_ball/v.csv)
+file(READ ${WORK}/solve_goal_ball/summary.json ball_summary)
+string(JSON ball_certified GET "${ball_summary}" certified)
+string(JSON ball_cert GET "${ball_summary}" certificate max_abs)
+string(JSON ball_range GET "${ball_summary}" v_range)
+string(JSON ball_unresolved GET "${ball_summary}" unresolved)
+if(NOT ball_certified STREQUAL "ON" OR ball_cert GREATER 1e-10 OR NOT ball_unresolved EQUAL 0
+   OR ball_range LESS 60 OR ball_range GREATER 90)
+  message(FATAL_ERROR "solve --solver goal-ball on the steep task: certified ${ball_certified}, "
+                      "certificate ${ball_cert}, v range ${ball_range} (balanced solve "
+                      "${steep_range_on}), ${ball_unresolved} unresolved")
+endif()
 # Bad --solver / --balanced values are refused by name with status 2, before any output.
 run_dwplan(2 out err solve --chain ${WORK}/small --solver eigs --out ${WORK}/solve_bad1)
 expect_contains("${err}" "--solver eigs" "solve --solver eigs")

@@ -75,7 +75,8 @@ TEST(GoalBallSolve, BadOptionsAreInputErrors) {
   o = GoalBallOptions{};
   o.max_rounds = 0;
   EXPECT_THROW(goal_ball_solve(c.P, c.task, o), InputError);
-  EXPECT_THROW(goal_ball_solve(c.P, c.task, GoalBallOptions{}, Eigen::VectorXd::Zero(3)), InputError);
+  EXPECT_THROW(goal_ball_solve(c.P, c.task, GoalBallOptions{}, Eigen::VectorXd::Zero(3)),
+               InputError);
 }
 
 }  // namespace

@@ -47,21 +47,20 @@ GoalBallCompletion complete_from_goal_ball(const TransitionMatrix& P, const Task
   options.validate();
   const Eigen::Index N = P.rows();
   task.validate(N);
-  DWPLAN_REQUIRE(log_r.size() == 0 || log_r.size() == N,
-                 "complete_from_goal_ball: log_r has " << log_r.size() << " entries for " << N
-                                                       << " states (or is empty)");
+  DWPLAN_REQUIRE(log_r.size() == 0 || log_r.size() == N, "complete_from_goal_ball: log_r has "
+                                                             << log_r.size() << " entries for " << N
+                                                             << " states (or is empty)");
   DWPLAN_REQUIRE(std::isfinite(lambda) && lambda > 0,
                  "complete_from_goal_ball: lambda = " << lambda << " must be > 0");
-  DWPLAN_REQUIRE(static_cast<Eigen::Index>(goal.perron.size()) ==
-                     static_cast<Eigen::Index>(goal.ball.size()),
-                 "complete_from_goal_ball: the ball has " << goal.ball.size() << " states and "
-                                                          << goal.perron.size() << " values");
+  DWPLAN_REQUIRE(
+      static_cast<Eigen::Index>(goal.perron.size()) == static_cast<Eigen::Index>(goal.ball.size()),
+      "complete_from_goal_ball: the ball has " << goal.ball.size() << " states and "
+                                               << goal.perron.size() << " values");
   GoalBallCompletion out;
   if (!goal.converged || goal.ball.empty() || goal_states.empty()) return out;
   std::vector<char> core(static_cast<std::size_t>(N), 0);
   for (Eigen::Index n : goal_states) {
-    DWPLAN_REQUIRE(n >= 0 && n < N, "complete_from_goal_ball: goal state " << n
-                                                                           << " out of range");
+    DWPLAN_REQUIRE(n >= 0 && n < N, "complete_from_goal_ball: goal state " << n << " out of range");
     core[static_cast<std::size_t>(n)] = 1;
   }
   for (std::size_t i = 0; i < goal.ball.size(); ++i)

@@ -44,21 +44,21 @@ struct GoalBallOptions {
     return o;
   }();
   double core_level = 0.36787944117144233;  ///< e^{−1}: the core's Perron threshold, in (0, 1]
-  int max_rounds = 6;                  ///< balanced solves at most (≥ 1)
-  double max_step = 100;               ///< |change of v₀| per round at most (> 0)
-  int threads = 0;                     ///< for B = D⁻¹ Q P D (≥ 0; results do not depend on it)
+  int max_rounds = 6;                       ///< balanced solves at most (≥ 1)
+  double max_step = 100;                    ///< |change of v₀| per round at most (> 0)
+  int threads = 0;  ///< for B = D⁻¹ Q P D (≥ 0; results do not depend on it)
   /// Throws InputError naming the field, its value and the bound.
   void validate() const;
 };
 
 /// The completion from a ball already solved.
 struct GoalBallCompletion {
-  bool tried = false;    ///< false: no usable ball (not converged, empty, a goal state outside it)
+  bool tried = false;  ///< false: no usable ball (not converged, empty, a goal state outside it)
   std::int64_t core_rows = 0;
   int rounds = 0;
-  Eigen::VectorXd guess;     ///< v₀ of the last round
+  Eigen::VectorXd guess;      ///< v₀ of the last round
   FlooredDesirability ratio;  ///< s = e^{v₀ − v} (floored rows: unresolved); v = v₀ − log s
-  const char* method = "";   ///< the last round's factorization (MMatrixSolver::method)
+  const char* method = "";    ///< the last round's factorization (MMatrixSolver::method)
 };
 
 /// goal_states: the task's least-cost states (non-empty, in range); goal: their balls; log_r:
