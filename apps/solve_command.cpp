@@ -60,25 +60,57 @@ nlohmann::json blas_json(const BlasLibrary& b) {
           {"description", b.describe()}};
 }
 
+// The fields every solve's summary.json ends with (the keys are sorted on output).
+nlohmann::json run_fields(const Eigen::VectorXd& v, const nlohmann::json& files,
+                          const BlasLibrary& blas, double chain_seconds, const MemoryGuard& guard) {
+  return {{"v_range", v.maxCoeff() - v.minCoeff()},
+          {"v_max", v.maxCoeff()},
+          {"files", files},
+          {"blas", blas_json(blas)},
+          {"chain_seconds", chain_seconds},
+          {"memory", guard.json()},
+          {"wall_seconds", elapsed_seconds()}};
+}
+
+void check_certificate_tolerance(const SolveCommandOptions& o) {
+  DWPLAN_REQUIRE(o.certificate_tolerance > 0 && std::isfinite(o.certificate_tolerance),
+                 "--certificate-tolerance = " << o.certificate_tolerance << " must be > 0");
+}
+
+// The chain and the task of a solve, read under the memory guard (`factorizes`: the solver
+// holds a sparse factorization of the chain's size).
+struct SolveInput {
+  ChainSource source;
+  Task task;
+  double chain_seconds = 0;
+};
+
+SolveInput load_solve_input(const SolveCommandOptions& o, MemoryGuard& guard, bool factorizes,
+                            Progress& progress) {
+  ChainSourceOptions source_options = o.problem.source;
+  source_options.memory_check = [&](const ChainShape& shape) {
+    guard.check(solve_memory(shape, factorizes));
+  };
+  progress.begin("chain", o.problem.source.saved_chain.empty() ? "building" : "reading");
+  const auto chain_start = std::chrono::steady_clock::now();
+  SolveInput in{load_chain_source(source_options, o.common.threads), Task{}, 0};
+  in.task = make_task(o.problem, in.source);
+  in.chain_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - chain_start).count();
+  return in;
+}
+
 // --solver goal-ball (planning/goal_ball_solve.hpp): λ from the goal's Dirichlet balls, every
 // other row from the Bellman equation; no eigensolver over |X|, certified like the balanced
 // solves. --tolerance and --balanced do not apply (it is balanced by construction).
 void run_goal_ball_solve(const SolveCommandOptions& o) {
-  DWPLAN_REQUIRE(o.certificate_tolerance > 0 && std::isfinite(o.certificate_tolerance),
-                 "--certificate-tolerance = " << o.certificate_tolerance << " must be > 0");
+  check_certificate_tolerance(o);
   MemoryGuard guard("dwplan solve", o.common.max_memory);
-  ChainSourceOptions source_options = o.problem.source;
-  source_options.memory_check = [&](const ChainShape& shape) {
-    guard.check(solve_memory(shape, true));
-  };
   Progress progress({{"chain", 1}, {"solve", 1}}, o.common.quiet);
-  progress.begin("chain", o.problem.source.saved_chain.empty() ? "building" : "reading");
-  const auto chain_start = std::chrono::steady_clock::now();
-  const ChainSource source = load_chain_source(source_options, o.common.threads);
-  const TransitionMatrix& P = source.chain.P;
-  const Task task = make_task(o.problem, source);
-  const double chain_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - chain_start).count();
+  const SolveInput in = load_solve_input(o, guard, true, progress);
+  const TransitionMatrix& P = in.source.chain.P;
+  const Task& task = in.task;
+  const double chain_seconds = in.chain_seconds;
   progress.begin("solve", "goal ball, " + std::to_string(P.rows()) + " states");
   GoalBallOptions options;
   options.threads = o.common.threads;
@@ -98,35 +130,29 @@ void run_goal_ball_solve(const SolveCommandOptions& o) {
   const nlohmann::json files = write_value_files(out, g.v, nullptr);
   const BlasLibrary blas = loaded_blas();
   const double v_range = g.v.maxCoeff() - g.v.minCoeff();
-  const nlohmann::json summary = {{"command", "solve"},
-                                  {"states", P.rows()},
-                                  {"nnz", P.nonZeros()},
-                                  {"h", task.h},
-                                  {"solver", "goal_ball"},
-                                  {"threads", o.common.threads},
-                                  {"status", certified ? "converged" : "not_converged"},
-                                  {"message", g.message},
-                                  {"lambda", g.lambda},
-                                  {"average_cost", average_cost(g.lambda, task.h)},
-                                  {"goal_states", g.goal_states},
-                                  {"balls", g.balls},
-                                  {"ball_states", g.ball_states},
-                                  {"core_rows", g.core_rows},
-                                  {"rounds", g.rounds},
-                                  {"unresolved", g.unresolved},
-                                  {"factorization", g.method},
-                                  {"eigenvalue_seconds", g.eigenvalue_seconds},
-                                  {"completion_seconds", g.completion_seconds},
-                                  {"seconds", g.seconds},
-                                  {"certificate", to_json(certificate)},
-                                  {"certified", certified},
-                                  {"v_range", v_range},
-                                  {"v_max", g.v.maxCoeff()},
-                                  {"files", files},
-                                  {"blas", blas_json(blas)},
-                                  {"chain_seconds", chain_seconds},
-                                  {"memory", guard.json()},
-                                  {"wall_seconds", elapsed_seconds()}};
+  nlohmann::json summary = {{"command", "solve"},
+                            {"states", P.rows()},
+                            {"nnz", P.nonZeros()},
+                            {"h", task.h},
+                            {"solver", "goal_ball"},
+                            {"threads", o.common.threads},
+                            {"status", certified ? "converged" : "not_converged"},
+                            {"message", g.message},
+                            {"lambda", g.lambda},
+                            {"average_cost", average_cost(g.lambda, task.h)},
+                            {"goal_states", g.goal_states},
+                            {"balls", g.balls},
+                            {"ball_states", g.ball_states},
+                            {"core_rows", g.core_rows},
+                            {"rounds", g.rounds},
+                            {"unresolved", g.unresolved},
+                            {"factorization", g.method},
+                            {"eigenvalue_seconds", g.eigenvalue_seconds},
+                            {"completion_seconds", g.completion_seconds},
+                            {"seconds", g.seconds},
+                            {"certificate", to_json(certificate)},
+                            {"certified", certified}};
+  summary.update(run_fields(g.v, files, blas, chain_seconds, guard));
   out.write_text("summary.json", summary.dump(2) + "\n");
   if (!certified)
     std::cerr << "dwplan solve: warning: goal ball: " << g.message << ", certificate max |r| "
@@ -152,24 +178,16 @@ void run_solve(const SolveCommandOptions& o) {
                  "--tolerance = " << o.tolerance << " must be > 0");
   DWPLAN_REQUIRE(o.max_iterations >= 1,
                  "--max-iterations = " << o.max_iterations << " must be >= 1");
-  DWPLAN_REQUIRE(o.certificate_tolerance > 0 && std::isfinite(o.certificate_tolerance),
-                 "--certificate-tolerance = " << o.certificate_tolerance << " must be > 0");
+  check_certificate_tolerance(o);
 
   MemoryGuard guard("dwplan solve", o.common.max_memory);
-  ChainSourceOptions source_options = o.problem.source;
-  source_options.memory_check = [&](const ChainShape& shape) {
-    guard.check(solve_memory(
-        shape, solver == PerronSolver::shift_invert || solver == PerronSolver::lanczos));
-  };
   // A heartbeat on a terminal (progress.hpp): large balanced solves take minutes.
   Progress progress({{"chain", 1}, {"solve", 5}}, o.common.quiet);
-  progress.begin("chain", o.problem.source.saved_chain.empty() ? "building" : "reading");
-  const auto chain_start = std::chrono::steady_clock::now();
-  const ChainSource source = load_chain_source(source_options, o.common.threads);
-  const TransitionMatrix& P = source.chain.P;
-  const Task task = make_task(o.problem, source);
-  const double chain_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - chain_start).count();
+  const SolveInput in = load_solve_input(
+      o, guard, solver == PerronSolver::shift_invert || solver == PerronSolver::lanczos, progress);
+  const TransitionMatrix& P = in.source.chain.P;
+  const Task& task = in.task;
+  const double chain_seconds = in.chain_seconds;
 
   EigenOptions eigen;
   eigen.tolerance = o.tolerance;
@@ -195,7 +213,7 @@ void run_solve(const SolveCommandOptions& o) {
   const double v_range = s.v.maxCoeff() - s.v.minCoeff();
   std::int64_t iterations = p.iterations;
   for (const BalancedRound& r : s.balancing.rounds) iterations += r.iterations;
-  const nlohmann::json summary = {
+  nlohmann::json summary = {
       {"command", "solve"},
       {"states", P.rows()},
       {"nnz", P.nonZeros()},
@@ -227,14 +245,8 @@ void run_solve(const SolveCommandOptions& o) {
         {"nonpositive", p.nonpositive},
         {"seconds", p.seconds}}},
       {"balancing", balancing_json(mode, s)},
-      {"certificate", to_json(s.certificate)},
-      {"v_range", v_range},
-      {"v_max", s.v.maxCoeff()},
-      {"files", files},
-      {"blas", blas_json(blas)},
-      {"chain_seconds", chain_seconds},
-      {"memory", guard.json()},
-      {"wall_seconds", elapsed_seconds()}};
+      {"certificate", to_json(s.certificate)}};
+  summary.update(run_fields(s.v, files, blas, chain_seconds, guard));
   out.write_text("summary.json", summary.dump(2) + "\n");
 
   if (!s.plain.ok() || s.status != EigenStatus::converged)

@@ -51,39 +51,34 @@ Eigen::VectorXd dense_solve(const Problem& p) {
   return Eigen::MatrixXd(p.M).partialPivLu().solve(p.b);
 }
 
+// Solves p with its measure (or none) and checks the method used and the solution against a
+// dense LU, to `tolerance` of its largest entry.
+void expect_solve(const Problem& p, bool with_measure, const char* method, double tolerance) {
+  MMatrixSolver solver;
+  ASSERT_TRUE(with_measure ? solver.factorize(p.M, p.log_measure) : solver.factorize(p.M));
+  const Eigen::VectorXd x = solver.solve(p.b);
+  EXPECT_STREQ(solver.method(), method);
+  const Eigen::VectorXd exact = dense_solve(p);
+  ASSERT_EQ(x.size(), exact.size());
+  EXPECT_LE((x - exact).cwiseAbs().maxCoeff(), tolerance * exact.cwiseAbs().maxCoeff());
+}
+
 TEST(MMatrixSolver, CholeskyOfTheSymmetrizedMatrixMatchesADenseSolve) {
   Eigen::VectorXd r;
   const TransitionMatrix P = testing::reversible_chain(300, 3, 5, &r);
   const Eigen::VectorXd w = (-0.1 * testing::random_cost(300, 6)).array().exp();
   const Problem p = bellman_problem(P, r, w, 0.999, 10);
-  MMatrixSolver solver;
-  ASSERT_TRUE(solver.factorize(p.M, p.log_measure));
-  const Eigen::VectorXd x = solver.solve(p.b);
-  EXPECT_STREQ(solver.method(), "cholmod_cholesky");
-  const Eigen::VectorXd exact = dense_solve(p);
-  ASSERT_EQ(x.size(), exact.size());
-  EXPECT_LE((x - exact).cwiseAbs().maxCoeff(), 1e-12 * exact.cwiseAbs().maxCoeff());
-  // Without a measure: the LU, the same solution.
-  MMatrixSolver lu;
-  ASSERT_TRUE(lu.factorize(p.M));
-  const Eigen::VectorXd y = lu.solve(p.b);
-  EXPECT_STREQ(lu.method(), "umfpack_lu");
-  EXPECT_LE((y - exact).cwiseAbs().maxCoeff(), 1e-12 * exact.cwiseAbs().maxCoeff());
+  expect_solve(p, true, "cholmod_cholesky", 1e-12);
+  expect_solve(p, false, "umfpack_lu", 1e-12);  // without a measure: the LU, the same solution
 }
 
 // A measure that does not symmetrize M (a chain that is not in detailed balance with it): the
 // row check against M catches the Cholesky's wrong answer and the LU gives the right one.
 TEST(MMatrixSolver, AWrongMeasureFallsBackToTheLU) {
-  Eigen::VectorXd r;
   const TransitionMatrix P = testing::random_chain(200, 3, 8);  // not reversible
   const Eigen::VectorXd w = Eigen::VectorXd::Constant(200, 0.98);
   const Problem p = bellman_problem(P, Eigen::VectorXd::Ones(200), w, 1.0, 5);
-  MMatrixSolver solver;
-  ASSERT_TRUE(solver.factorize(p.M, p.log_measure));
-  const Eigen::VectorXd x = solver.solve(p.b);
-  EXPECT_STREQ(solver.method(), "umfpack_lu");
-  const Eigen::VectorXd exact = dense_solve(p);
-  EXPECT_LE((x - exact).cwiseAbs().maxCoeff(), 1e-12 * exact.cwiseAbs().maxCoeff());
+  expect_solve(p, true, "umfpack_lu", 1e-12);
 }
 
 // λ below the Perron root of Q_F P_FF: diag(μ) M is indefinite, its Cholesky fails, the LU solves.
@@ -92,12 +87,7 @@ TEST(MMatrixSolver, AnIndefiniteSymmetrizationFallsBackToTheLU) {
   const TransitionMatrix P = testing::reversible_chain(150, 2, 9, &r);
   const Eigen::VectorXd w = Eigen::VectorXd::Ones(150);
   const Problem p = bellman_problem(P, r, w, 0.5, 3);
-  MMatrixSolver solver;
-  ASSERT_TRUE(solver.factorize(p.M, p.log_measure));
-  const Eigen::VectorXd x = solver.solve(p.b);
-  EXPECT_STREQ(solver.method(), "umfpack_lu");
-  const Eigen::VectorXd exact = dense_solve(p);
-  EXPECT_LE((x - exact).cwiseAbs().maxCoeff(), 1e-9 * exact.cwiseAbs().maxCoeff());
+  expect_solve(p, true, "umfpack_lu", 1e-9);
 }
 
 // A path of 400 states with a high cost: z falls to ~e^{−440} at the far end. The Cholesky solve
