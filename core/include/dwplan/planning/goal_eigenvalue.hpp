@@ -38,7 +38,11 @@ namespace dwplan {
 
 struct GoalEigenvalueOptions {
   std::int64_t initial_states = 256;  ///< |F| of the first ball (≥ 1)
-  double max_share = 0.25;            ///< |F| ≤ max(max_share · |X|, min_cap), in (0, 1]
+  /// |F| ≤ max(max_share · |X|, min_cap), in (0, 1]. 1 (the balls grow until converged, at most
+  /// the whole chain, where λ_F = λ): with a cap of a quarter, two of ten depth-3 goal-disk tasks
+  /// (rooms 52 and 29, 12,500 states) stopped unconverged at 4,096 states and the plans kept
+  /// λ̂ (3–4e-4 off: RMS v error 1.4–1.8 % of the v range, exact with the balls run on).
+  double max_share = 1.0;
   /// The cap is at least this many states (≥ 1): on small chains a quarter of |X| is too few
   /// (depth 2, 2,500 states: the balls stopped unconverged at 625, λ̂ stayed 5e-4 off).
   std::int64_t min_cap = 4096;
