@@ -21,6 +21,7 @@
 #include "dwplan/io/atomic_output.hpp"
 #include "dwplan/planning/desirability_policy.hpp"
 #include "dwplan/planning/galerkin_planner.hpp"
+#include "dwplan/planning/goal_ball_solve.hpp"
 #include "dwplan/planning/linear_operator.hpp"
 #include "dwplan/planning/multiscale_planner.hpp"
 #include "dwplan/planning/perron_solvers.hpp"
@@ -270,6 +271,37 @@ TEST(AccuracyRegression, FractalDepth2) {
   GTEST_SKIP() << "the depth-2 tree is too slow under ASan/UBSan; checked in Release";
 #endif
   check_against_reference(fractal_case(2));
+}
+
+// The goal-ball solve (no eigensolver over |X|, planning/goal_ball_solve.hpp) against the stored
+// exact solutions of the same chains: λ and the z fingerprint within the references' tolerances.
+void check_goal_ball_against_reference(const Case& c) {
+  std::ifstream in(reference_path(c.name));
+  ASSERT_TRUE(in) << "missing reference " << reference_path(c.name);
+  const json ref = json::parse(in);
+  const SingleIntegrator dynamics(2, 1.0);
+  const ChainOptions chain_options;
+  const MarkovChain chain = build_markov_chain(c.states, dynamics, c.world.get(), chain_options);
+  Task task;
+  task.q = c.q;
+  task.h = chain_options.h;
+  const GoalBallResult g = goal_ball_solve(chain.P, task);
+  ASSERT_TRUE(g.converged) << c.name << ": " << g.message;
+  Comparison cmp;
+  cmp.close("goal-ball lambda", ref["exact"]["lambda"], g.lambda, 0, kLambdaRelTol);
+  const Eigen::VectorXd z = (-(g.v.array() - g.v.minCoeff())).exp().matrix();  // max z = 1
+  const json& rf = ref["z_fingerprint"];
+  cmp.close("goal-ball z min", rf["min"], z.minCoeff(), kZTol, 0);
+  for (const json& sample : rf["samples"])
+    cmp.close("goal-ball z[" + std::to_string(sample["index"].get<Eigen::Index>()) + "]",
+              sample["z"], z[sample["index"].get<Eigen::Index>()], kZTol, 0);
+  EXPECT_TRUE(cmp.report().empty()) << c.name << ":\n" << cmp.report();
+}
+
+TEST(AccuracyRegression, GoalBallSolveMatchesTheStoredExactSolutions) {
+  check_goal_ball_against_reference(fractal_case(1));
+  check_goal_ball_against_reference(two_rooms_case());
+  check_goal_ball_against_reference(fractal_case(2));
 }
 
 // The comparison itself: a perturbed figure must be reported with both numbers.
