@@ -105,6 +105,9 @@ SolveInput load_solve_input(const SolveCommandOptions& o, MemoryGuard& guard, bo
 // solves. --tolerance and --balanced do not apply (it is balanced by construction).
 void run_goal_ball_solve(const SolveCommandOptions& o) {
   check_certificate_tolerance(o);
+  DWPLAN_REQUIRE(parse_balance_mode(o.balanced) != BalanceMode::off,
+                 "--solver goal-ball is balanced by construction: it cannot run with --balanced "
+                 "off (use --balanced auto or on, or another --solver)");
   MemoryGuard guard("dwplan solve", o.common.max_memory);
   Progress progress({{"chain", 1}, {"solve", 1}}, o.common.quiet);
   const SolveInput in = load_solve_input(o, guard, true, progress);
