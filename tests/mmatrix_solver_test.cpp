@@ -73,12 +73,26 @@ TEST(MMatrixSolver, CholeskyOfTheSymmetrizedMatrixMatchesADenseSolve) {
 }
 
 // A measure that does not symmetrize M (a chain that is not in detailed balance with it): the
-// row check against M catches the Cholesky's wrong answer and the LU gives the right one.
+// symmetry check sends it to the LU, which gives the right answer.
 TEST(MMatrixSolver, AWrongMeasureFallsBackToTheLU) {
   const TransitionMatrix P = testing::random_chain(200, 3, 8);  // not reversible
   const Eigen::VectorXd w = Eigen::VectorXd::Constant(200, 0.98);
   const Problem p = bellman_problem(P, Eigen::VectorXd::Ones(200), w, 1.0, 5);
   expect_solve(p, true, "umfpack_lu", 1e-12);
+}
+
+// A chain only nearly in detailed balance with the measure (one transition off by 1e-9
+// relative, far below what the row check of a well-conditioned solve would see): the LU.
+TEST(MMatrixSolver, ANearlySymmetrizingMeasureGoesToTheLU) {
+  Eigen::VectorXd r;
+  TransitionMatrix P = testing::reversible_chain(200, 3, 14, &r);
+  for (TransitionMatrix::InnerIterator it(P, 50); it; ++it)
+    if (it.index() != 50) {
+      it.valueRef() *= 1 + 1e-9;
+      break;
+    }
+  const Eigen::VectorXd w = Eigen::VectorXd::Constant(200, 0.99);
+  expect_solve(bellman_problem(P, r, w, 1.0, 4), true, "umfpack_lu", 1e-12);
 }
 
 // λ below the Perron root of Q_F P_FF: diag(μ) M is indefinite, its Cholesky fails, the LU solves.

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "dwplan/error.hpp"
@@ -91,7 +92,7 @@ GoalBallCompletion complete_from_goal_ball(const TransitionMatrix& P, const Task
   // With a Cholesky (P reversible) every resolved row is accurate to round-off whatever its
   // scale (mmatrix_solver.hpp), so the rounds stop once nothing is unresolved; with the LU they
   // go on until s is within e of constant (the guess then within 1 of the answer everywhere).
-  const bool cholesky = log_r.size() == N;
+  const bool has_measure = log_r.size() == N;
   const double floor = std::numeric_limits<double>::min();
   const Eigen::VectorXd ones = Eigen::VectorXd::Ones(N);
   const Eigen::ArrayXd log_q = task.weights().array().log();
@@ -114,12 +115,13 @@ GoalBallCompletion complete_from_goal_ball(const TransitionMatrix& P, const Task
     v_core = std::move(v_next);
     // B = D⁻¹ Q P D is in detailed balance with r e^{−2 v₀} / Q when P is with r.
     const Eigen::VectorXd log_r_b =
-        cholesky ? Eigen::VectorXd(log_r.array() - 2 * v_core.array() - log_q) : Eigen::VectorXd();
+        has_measure ? Eigen::VectorXd(log_r.array() - 2 * v_core.array() - log_q)
+                    : Eigen::VectorXd();
     out.ratio = complete_desirability(B, ones, lambda, z_core, floor, log_r_b);
     out.method = out.ratio.method;
     ++out.rounds;
     if (out.ratio.floored == 0) {
-      if (cholesky) break;
+      if (std::strcmp(out.method, "cholmod_cholesky") == 0) break;
       const Eigen::ArrayXd log_s = out.ratio.z.array().log();
       if (log_s.maxCoeff() - log_s.minCoeff() <= 1.0) break;
     }

@@ -4,7 +4,9 @@
 #include <Eigen/CholmodSupport>
 #include <Eigen/UmfPackSupport>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "dwplan/error.hpp"
 
@@ -18,6 +20,33 @@ using RowMatrix = MMatrixSolver::RowMatrix;
 // factor's products stay inside double's range (e^{±709}) with room for M's own entries.
 constexpr double kMaxLogMeasure = 650;
 constexpr double kRowTolerance = 1e-9;
+// diag(μ) M must be symmetric to this (relative, per entry pair) for the Cholesky: the row check
+// alone cannot see a slightly different matrix when M is nearly singular (the goal balls' shifts
+// sit 1e-10 above the root), so the symmetry is checked before factorizing.
+constexpr double kSymmetryTolerance = 1e-12;
+
+// max over stored off-diagonal pairs of |μ_n M_nm − μ_m M_mn| / max(|·|, |·|); infinity when the
+// pattern is not symmetric. Rows must have sorted columns (Eigen's compressed storage).
+double asymmetry(const RowMatrix& M, const Eigen::VectorXd& mu) {
+  const int* outer = M.outerIndexPtr();
+  const int* inner = M.innerIndexPtr();
+  const double* value = M.valuePtr();
+  double worst = 0;
+  for (Eigen::Index n = 0; n < M.rows(); ++n)
+    for (int k = outer[n]; k < outer[n + 1]; ++k) {
+      const int m = inner[k];
+      if (m <= n) continue;  // each pair once, from its upper entry
+      const int* it = std::lower_bound(inner + outer[m], inner + outer[m + 1], static_cast<int>(n));
+      if (it == inner + outer[m + 1] || *it != n) {
+        if (value[k] != 0) return std::numeric_limits<double>::infinity();
+        continue;
+      }
+      const double forward = mu[n] * value[k], backward = mu[m] * value[it - inner];
+      const double scale = std::max(std::abs(forward), std::abs(backward));
+      if (scale > 0) worst = std::max(worst, std::abs(forward - backward) / scale);
+    }
+  return worst;
+}
 
 // |M x − b|_n ≤ kRowTolerance (|M| |x| + |b|)_n for every row, all finite.
 bool rows_check(const RowMatrix& M, const Eigen::VectorXd& x, const Eigen::VectorXd& b) {
@@ -74,8 +103,11 @@ bool MMatrixSolver::factorize(RowMatrix&& M, const Eigen::VectorXd& log_measure)
   s.M.makeCompressed();
   if (log_measure.size() > 0 && log_measure.allFinite()) {
     const double centre = 0.5 * (log_measure.maxCoeff() + log_measure.minCoeff());
-    if (log_measure.maxCoeff() - centre <= kMaxLogMeasure) {
+    if (log_measure.maxCoeff() - centre <= kMaxLogMeasure)
       s.measure = (log_measure.array() - centre).exp().matrix();
+    if (s.measure.size() > 0 && !(asymmetry(s.M, s.measure) <= kSymmetryTolerance))
+      s.measure.resize(0);  // not symmetrized by this measure: the LU
+    if (s.measure.size() > 0) {
       // The lower triangle of S = diag(μ) M by columns is its upper triangle by rows (S is
       // symmetric): column c holds S_cr = μ_c M_cr for r ≥ c, read from M's row c directly.
       const Eigen::Index m = s.M.rows();

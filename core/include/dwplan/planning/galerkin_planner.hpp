@@ -170,9 +170,12 @@ struct GalerkinPlannerOptions {
   /// sparse LUs 21 s of the plan's 32 s, about the certified full solve's time), every row is
   /// re-solved from the core of the goal's Dirichlet ball (goal_eigenvalue: the goal states and
   /// the ball's rows with Perron value ≥ e^{−1} of its largest) and that result kept if it leaves
-  /// fewer rows unresolved. With goal_ball_always it is used for every plan: the plan is then
-  /// the full-resolution Bellman solution with the goal's λ (its cost one sparse LU of ≈ |X|
-  /// rows), whatever the level's v̂.
+  /// fewer rows unresolved (complete_from_goal_ball, goal_ball_solve.hpp). With goal_ball_always
+  /// it is tried first, before the usual completion, and kept whenever it leaves no row
+  /// unresolved: the plan is then the full-resolution Bellman solution with the goal's λ (its
+  /// cost one sparse factorization of ≈ |X| rows: a Cholesky where P is in detailed balance;
+  /// depth 5 with it: completion 1.85 s, against 7.5 s for the usual completions), whatever the
+  /// level's v̂. A task of constant cost has no goal states and never uses it.
   bool goal_ball_always = false;
   /// What happens to entries of ẑ_l below z_floor (dwplan/planning/desirability_policy.hpp).
   NonpositivePolicy nonpositive_policy = NonpositivePolicy::bellman_completion;

@@ -24,7 +24,8 @@
 // task: changes 8.4e-5, 2.1e-6, 1.2e-8 at |F| = 512, 1,024, 2,048, estimate 7.1e-10 at 2,048,
 // true gap 1.5e-10 — it stops at 2,048 states where the rule "change ≤ tolerance" needed 4,096
 // (three depth-4 tasks: 0.08–0.21 s instead of 0.17–0.47 s under the same load).
-// Each λ_F by inverse iteration with a sparse LU (UMFPACK) of σ I − Q_F P_FF, σ moved to the
+// Each λ_F by inverse iteration with a sparse factorization of σ I − Q_F P_FF (MMatrixSolver: a
+// Cholesky where P is in detailed balance and `log_r` is given, else UMFPACK's LU), σ moved to the
 // Collatz–Wielandt upper bound max (Q_F P_FF x)_n / x_n while the bracket narrows (to 1e-12).
 #include <Eigen/Core>
 
@@ -70,13 +71,13 @@ struct GoalEigenvalue {
 /// λ of Q P as above. P: n × n, nonnegative rows (row-stochastic for a chain); q_weights: the
 /// diagonal of Q (Task::weights(), in (0, 1]); seeds: states of the goal (non-empty, in range),
 /// e.g. the states of least cost or of least v̂. Deterministic (serial breadth-first order by
-/// state index, serial LU). InputError naming the argument otherwise.
+/// state index, serial factorizations). InputError naming the argument otherwise.
 /// `start` (optional: |X| entries, finite, ≥ 0; e.g. a plan's ẑ) starts the first ball's inverse
 /// iteration from its entries on F (ones where it is 0), so the Collatz–Wielandt shift is close
 /// to the root at once; empty = all ones.
 /// `log_r` (optional: |X| entries): log of P's detailed-balance measure (detect_reversibility);
 /// with it the shifted solves are Cholesky factorizations of the symmetrized σ I − Q_F P_FF
-/// (mmatrix_solver.hpp), the same values to round-off.
+/// (mmatrix_solver.hpp; the LU where that matrix is not symmetric to 1e-12).
 GoalEigenvalue goal_region_eigenvalue(const TransitionMatrix& P, const Eigen::VectorXd& q_weights,
                                       const std::vector<Eigen::Index>& seeds,
                                       const GoalEigenvalueOptions& options = {},

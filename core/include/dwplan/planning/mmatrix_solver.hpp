@@ -14,11 +14,16 @@
 // 312,463: 2.31 / 0.84 s; the two agree to 3e-13 in log z down to z = e^{−300}.
 //
 // Accuracy at any scale of x: the triangular factors of an M-matrix have off-diagonals of one
-// sign, so for b ≥ 0 the substitutions add terms of one sign and every x_n is accurate to a few
-// ulps relative to itself (z = e^{−300} included). μ is applied in log form and centred, so
-// μ spanning e^{±650} is fine. Every symmetric solve is verified row by row against M itself
-// (|M x − b|_n ≤ 1e-9 (|M| |x| + |b|)_n); a measure that does not symmetrize M, or an S that is
-// not positive definite (λ below the Perron root of A_FF), falls back to the LU.
+// sign, so for b ≥ 0 the substitutions add terms of one sign and each x_n keeps its relative
+// accuracy however small it is (measured: z down to e^{−650} agrees with the LU's to 1e-10 in
+// log z; 3e-13 at depth 5). μ is applied in log form, centred; its range may reach e^{±650}, but
+// μ ⊙ b and x must stay inside double's range (a solve that leaves it fails the row check).
+// Before factorizing, diag(μ) M is checked to be symmetric to 1e-12 per entry pair (a measure of
+// a chain only nearly in detailed balance, or none at all, goes to the LU: next to the root, as
+// the goal balls' shifts are, the row check below could not tell a slightly different matrix),
+// and every symmetric solve is verified row by row against M itself (|M x − b|_n ≤ 1e-9 (|M| |x|
+// + |b|)_n). An S that is not positive definite (λ below the Perron root of A_FF) goes to the
+// LU too.
 #include <Eigen/SparseCore>
 
 #include <memory>
